@@ -1,0 +1,1 @@
+"""Loop layers over the shared physics functions: ``cpu`` (numba parallel)."""

@@ -1,0 +1,262 @@
+"""Numba CPU backend: parallel gather loops (prange over particles) over the physics functions.
+
+Each particle loops over its own neighbours and writes only its own outputs, so there are no
+atomics and results do not depend on the thread count.  Pair fluxes are evaluated with the
+operands ordered by particle index (a < b) and negated for the other side, which makes the
+pair momentum exchange antisymmetric bit for bit.
+"""
+import math
+
+import numpy as np
+from numba import prange
+
+from ..jit import loop
+from ..kernels import kernel_w, kernel_w_dh, kernel_w_dw
+from ..physics.eos import barotropic_pressure
+from ..physics.flux import mfm_pair_force, signal_velocity
+from ..physics.geometry import (effective_neighbour_number, face_area, minimum_image,
+                                mls_inverse, smoothing_length_update)
+from ..physics.gradients import gradient_limiter_factor, limiter_alpha, norm3
+
+
+@loop
+def solve_smoothing_lengths(x, box, offsets, nbr, H, Hs, n_out, kid, n_ngb, tol, max_iter):
+    """Solve (4 pi/3) H_i^3 n_i = N_ngb per particle (METHOD.md section 1) in place.
+
+    H holds the initial guess and receives the solution, n_out the number density
+    n_i = sum_j W(r_ij, H_i) (self included).  H is capped at the search radius Hs.
+    Returns the number of particles that did not converge within Hs (they need a larger
+    search radius) or within max_iter iterations.
+    """
+    n = x.shape[0]
+    bad = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
+        h = min(H[i], Hs[i])
+        lo = 0.0
+        hi = -1.0
+        nd = 0.0
+        ok = False
+        for it in range(max_iter):
+            w0, dw0 = kernel_w_dh(kid, 0.0, h)
+            nd = w0
+            dn = dw0
+            for k in range(offsets[i], offsets[i + 1]):
+                j = nbr[k]
+                dx = minimum_image(x[j, 0] - xi, box[0])
+                dy = minimum_image(x[j, 1] - yi, box[1])
+                dz = minimum_image(x[j, 2] - zi, box[2])
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 < h * h:
+                    w, dw = kernel_w_dh(kid, math.sqrt(r2), h)
+                    nd += w
+                    dn += dw
+            err = effective_neighbour_number(h, nd) - n_ngb
+            if abs(err) <= tol:
+                ok = True
+                break
+            hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi)
+            if hn > Hs[i]:
+                if h >= Hs[i]:
+                    break  # needs a larger search radius
+                hn = Hs[i]
+            h = hn
+        H[i] = h
+        n_out[i] = nd
+        if not ok:
+            bad[i] = 1
+    return bad.sum()
+
+
+@loop
+def gradients(x, box, offsets, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
+              B_out, kappa_out, grho_out, gp_out, J_out):
+    """MLS matrix B_i, its condition number, and limited gradients of rho, p and v.
+
+    grad f_i = B_i sum_{r<H_i} W(r, H_i) x_ij (f_j - f_i) (METHOD.md section 3); the
+    per-particle limiter uses the extremes of f_j - f_i over r < max(H_i, H_j).  The pressure
+    gradient is c_s^2 grad rho (barotropic EOS), limited with its own constant s_p.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
+        hi = H[i]
+        ri = rho[i]
+        ui, vi, wi = v[i, 0], v[i, 1], v[i, 2]
+        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
+        sr0 = sr1 = sr2 = 0.0
+        su0 = su1 = su2 = 0.0
+        sv0 = sv1 = sv2 = 0.0
+        sw0 = sw1 = sw2 = 0.0
+        rmax = rmin = umax = umin = vmax = vmin = wmax = wmin = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = nbr[k]
+            dx = minimum_image(x[j, 0] - xi, box[0])
+            dy = minimum_image(x[j, 1] - yi, box[1])
+            dz = minimum_image(x[j, 2] - zi, box[2])
+            r2 = dx * dx + dy * dy + dz * dz
+            hm = max(hi, H[j])
+            if r2 >= hm * hm:
+                continue
+            dr = rho[j] - ri
+            du = v[j, 0] - ui
+            dv = v[j, 1] - vi
+            dw = v[j, 2] - wi
+            rmax = max(rmax, dr); rmin = min(rmin, dr)
+            umax = max(umax, du); umin = min(umin, du)
+            vmax = max(vmax, dv); vmin = min(vmin, dv)
+            wmax = max(wmax, dw); wmin = min(wmin, dw)
+            if r2 < hi * hi:
+                wk = kernel_w(kid, math.sqrt(r2), hi)
+                wx = wk * dx
+                wy = wk * dy
+                wz = wk * dz
+                e0 += wx * dx; e1 += wx * dy; e2 += wx * dz
+                e3 += wy * dy; e4 += wy * dz; e5 += wz * dz
+                sr0 += wx * dr; sr1 += wy * dr; sr2 += wz * dr
+                su0 += wx * du; su1 += wy * du; su2 += wz * du
+                sv0 += wx * dv; sv1 += wy * dv; sv2 += wz * dv
+                sw0 += wx * dw; sw1 += wy * dw; sw2 += wz * dw
+        Bm, kappa = mls_inverse((e0, e1, e2, e3, e4, e5))
+        alpha = limiter_alpha(kappa, alpha_factor)
+        for c in range(6):
+            B_out[i, c] = Bm[c]
+        kappa_out[i] = kappa
+        # rho
+        g0 = Bm[0] * sr0 + Bm[1] * sr1 + Bm[2] * sr2
+        g1 = Bm[1] * sr0 + Bm[3] * sr1 + Bm[4] * sr2
+        g2 = Bm[2] * sr0 + Bm[4] * sr1 + Bm[5] * sr2
+        gn = norm3(g0, g1, g2)
+        br = gradient_limiter_factor(gn, rmax, rmin, hi, alpha, 0.0)
+        bp = gradient_limiter_factor(gn, rmax, rmin, hi, alpha, s_p)
+        c2 = c_s * c_s
+        grho_out[i, 0] = br * g0; grho_out[i, 1] = br * g1; grho_out[i, 2] = br * g2
+        gp_out[i, 0] = bp * c2 * g0; gp_out[i, 1] = bp * c2 * g1; gp_out[i, 2] = bp * c2 * g2
+        # velocity rows
+        g0 = Bm[0] * su0 + Bm[1] * su1 + Bm[2] * su2
+        g1 = Bm[1] * su0 + Bm[3] * su1 + Bm[4] * su2
+        g2 = Bm[2] * su0 + Bm[4] * su1 + Bm[5] * su2
+        b = gradient_limiter_factor(norm3(g0, g1, g2), umax, umin, hi, alpha, s_v)
+        J_out[i, 0] = b * g0; J_out[i, 1] = b * g1; J_out[i, 2] = b * g2
+        g0 = Bm[0] * sv0 + Bm[1] * sv1 + Bm[2] * sv2
+        g1 = Bm[1] * sv0 + Bm[3] * sv1 + Bm[4] * sv2
+        g2 = Bm[2] * sv0 + Bm[4] * sv1 + Bm[5] * sv2
+        b = gradient_limiter_factor(norm3(g0, g1, g2), vmax, vmin, hi, alpha, s_v)
+        J_out[i, 3] = b * g0; J_out[i, 4] = b * g1; J_out[i, 5] = b * g2
+        g0 = Bm[0] * sw0 + Bm[1] * sw1 + Bm[2] * sw2
+        g1 = Bm[1] * sw0 + Bm[3] * sw1 + Bm[4] * sw2
+        g2 = Bm[2] * sw0 + Bm[4] * sw1 + Bm[5] * sw2
+        b = gradient_limiter_factor(norm3(g0, g1, g2), wmax, wmin, hi, alpha, s_v)
+        J_out[i, 6] = b * g0; J_out[i, 7] = b * g1; J_out[i, 8] = b * g2
+
+
+@loop
+def forces(x, box, offsets, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
+           rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann,
+           force_out, vsig_out):
+    """Total MFM force on every particle (paper eq. 4.2) and its largest signal velocity.
+
+    Pairs with r < max(H_i, H_j) interact.  The flux of the pair (a, b), a < b, is computed
+    once per side with the same operand order, so force_i gets exactly -force_j's term.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        fx = fy = fz = 0.0
+        vs = 2.0 * c_s
+        hi = H[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = nbr[k]
+            # int64 throughout: unifying the prange index with int32 would give float64.
+            if i < j:
+                ia = np.int64(i)
+                ib = np.int64(j)
+            else:
+                ia = np.int64(j)
+                ib = np.int64(i)
+            dx = minimum_image(x[ib, 0] - x[ia, 0], box[0])
+            dy = minimum_image(x[ib, 1] - x[ia, 1], box[1])
+            dz = minimum_image(x[ib, 2] - x[ia, 2], box[2])
+            r2 = dx * dx + dy * dy + dz * dz
+            hm = max(hi, H[j])
+            if r2 >= hm * hm:
+                continue
+            r = math.sqrt(r2)
+            Fx, Fy, Fz = mfm_pair_force(
+                dx, dy, dz, r, kid,
+                (vol[ia], H[ia], rho[ia], barotropic_pressure(rho[ia], rho_ref, p_ref, c_s),
+                 v[ia, 0], v[ia, 1], v[ia, 2]),
+                (B[ia, 0], B[ia, 1], B[ia, 2], B[ia, 3], B[ia, 4], B[ia, 5]),
+                (grho[ia, 0], grho[ia, 1], grho[ia, 2]), (gp[ia, 0], gp[ia, 1], gp[ia, 2]),
+                (J[ia, 0], J[ia, 1], J[ia, 2], J[ia, 3], J[ia, 4], J[ia, 5], J[ia, 6], J[ia, 7], J[ia, 8]),
+                eta_sfs[ia],
+                (vol[ib], H[ib], rho[ib], barotropic_pressure(rho[ib], rho_ref, p_ref, c_s),
+                 v[ib, 0], v[ib, 1], v[ib, 2]),
+                (B[ib, 0], B[ib, 1], B[ib, 2], B[ib, 3], B[ib, 4], B[ib, 5]),
+                (grho[ib, 0], grho[ib, 1], grho[ib, 2]), (gp[ib, 0], gp[ib, 1], gp[ib, 2]),
+                (J[ib, 0], J[ib, 1], J[ib, 2], J[ib, 3], J[ib, 4], J[ib, 5], J[ib, 6], J[ib, 7], J[ib, 8]),
+                eta_sfs[ib],
+                c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann)
+            if ia == i:
+                fx += Fx; fy += Fy; fz += Fz
+            else:
+                fx -= Fx; fy -= Fy; fz -= Fz
+            vs = max(vs, signal_velocity(dx, dy, dz, r, v[ib, 0] - v[ia, 0], v[ib, 1] - v[ia, 1],
+                                         v[ib, 2] - v[ia, 2], c_s))
+        force_out[i, 0] = fx
+        force_out[i, 1] = fy
+        force_out[i, 2] = fz
+        vsig_out[i] = vs
+
+
+@loop
+def number_density_only(x, box, offsets, nbr, H, kid, n_out):
+    """n_i = sum_j W(r_ij, H_i) for fixed H (Eulerian frame and diagnostics)."""
+    n = x.shape[0]
+    for i in prange(n):
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
+        h = H[i]
+        nd = kernel_w(kid, 0.0, h)
+        for k in range(offsets[i], offsets[i + 1]):
+            j = nbr[k]
+            dx = minimum_image(x[j, 0] - xi, box[0])
+            dy = minimum_image(x[j, 1] - yi, box[1])
+            dz = minimum_image(x[j, 2] - zi, box[2])
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 < h * h:
+                nd += kernel_w(kid, math.sqrt(r2), h)
+        n_out[i] = nd
+
+
+@loop
+def face_areas(x, box, offsets, nbr, H, vol, B, kid, out):
+    """A_ij for every neighbour-list entry (out has shape (len(nbr), 3)), computed as the
+    force loop does: for the ordered pair (a, b), a < b, and negated on b's side; zero for
+    entries with r >= max(H_i, H_j)."""
+    n = x.shape[0]
+    for i in prange(n):
+        for k in range(offsets[i], offsets[i + 1]):
+            j = nbr[k]
+            ia = np.int64(min(i, j))
+            ib = np.int64(max(i, j))
+            dx = minimum_image(x[ib, 0] - x[ia, 0], box[0])
+            dy = minimum_image(x[ib, 1] - x[ia, 1], box[1])
+            dz = minimum_image(x[ib, 2] - x[ia, 2], box[2])
+            r2 = dx * dx + dy * dy + dz * dz
+            hm = max(H[ia], H[ib])
+            ax = ay = az = 0.0
+            if r2 < hm * hm:
+                r = math.sqrt(r2)
+                Wa = dWa = Wb = dWb = 0.0
+                if r < H[ia]:
+                    Wa, dWa = kernel_w_dw(kid, r, H[ia])
+                if r < H[ib]:
+                    Wb, dWb = kernel_w_dw(kid, r, H[ib])
+                ax, ay, az = face_area(dx, dy, dz, r, vol[ia], Wa, dWa,
+                                       (B[ia, 0], B[ia, 1], B[ia, 2], B[ia, 3], B[ia, 4], B[ia, 5]),
+                                       vol[ib], Wb, dWb,
+                                       (B[ib, 0], B[ib, 1], B[ib, 2], B[ib, 3], B[ib, 4], B[ib, 5]))
+                if ia != i:
+                    ax = -ax; ay = -ay; az = -az
+            out[k, 0] = ax
+            out[k, 1] = ay
+            out[k, 2] = az

@@ -1,0 +1,335 @@
+"""Typed run configuration: TOML in and out, validated with errors that name the key.
+
+A configuration has the sections ``[case]``, ``[fluid]``, ``[scheme]``, ``[sfs]`` and
+``[run]``.  Every option, its default, its allowed values and its meaning is declared once in
+:data:`SCHEMA`; ``sphles run --help-config`` prints that table and ``docs/configuration.md``
+is generated from it.
+
+>>> cfg = load_config("examples/taylor_green_paper.toml", overrides=["case.n=16"])
+>>> cfg.case.n
+16
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, make_dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+
+class ConfigError(ValueError):
+    """Invalid configuration: the message names the key, the value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Option:
+    """One configuration key: its type, default, check and documentation."""
+    type: type
+    default: Any
+    doc: str
+    choices: tuple | None = None
+    lo: float | None = None          # inclusive lower bound
+    hi: float | None = None          # inclusive upper bound
+    lo_open: bool = False            # lower bound exclusive
+    hi_open: bool = False
+    check: Callable[[Any], str | None] | None = None   # returns an error text or None
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+        if self.hi is not None:
+            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
+        kind = {int: "an integer", float: "a number", str: "a string", bool: "true or false",
+                list: "a list of numbers"}[self.type]
+        return kind + (" " + " and ".join(parts) if parts else "")
+
+
+def _snapshot_list(v):
+    for t in v:
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
+            return "every entry must be a finite number"
+    return None
+
+
+CASES = ("taylor_green", "taylor_green_2d", "sound_wave", "uniform")
+SFS_MODELS_BUILTIN = ("none", "sigma", "smagorinsky", "wale", "vreman")
+
+SCHEMA: dict[str, dict[str, Option]] = {
+    "case": {
+        "name": Option(str, "taylor_green", "initial condition", choices=CASES),
+        "n": Option(int, 32, "particles per dimension on the lattice (N = n^3; for the thin "
+                    "2-D/1-D cases n along the resolved directions)", lo=4, hi=4096),
+        "velocity": Option(float, 1.0, "velocity amplitude V0 of the Taylor-Green vortex, or "
+                           "the uniform velocity added to the flow (see velocity_offset)",
+                           lo=0.0),
+        "velocity_offset": Option(list, [0.0, 0.0, 0.0], "uniform velocity added to every "
+                                  "particle (Galilean boost)", check=lambda v: None
+                                  if len(v) == 3 and _snapshot_list(v) is None
+                                  else "must be a list of three numbers"),
+        "initial_pressure": Option(str, "tgv", "'tgv': the Taylor-Green pressure field with "
+                                   "the density from the EOS; 'uniform': p = p_ref, "
+                                   "rho = rho_ref (GIZMO-style start)",
+                                   choices=("tgv", "uniform")),
+        "layers": Option(int, 8, "particle layers along the thin periodic directions of the "
+                         "2-D and 1-D cases (must exceed twice the kernel support)",
+                         lo=1, hi=4096),
+        "amplitude": Option(float, 1e-3, "relative density amplitude of the sound wave",
+                            lo=0.0, hi=0.5),
+        "jitter": Option(float, 0.0, "random displacement of lattice positions, in units of "
+                         "the lattice spacing (uniform in [-jitter/2, jitter/2] per axis)",
+                         lo=0.0, hi=1.0),
+        "seed": Option(int, 1, "random seed for jitter and random fields", lo=0),
+    },
+    "fluid": {
+        "rho_ref": Option(float, 1.0, "reference density rho_ref of the EOS", lo=0.0,
+                          lo_open=True),
+        "c_s": Option(float, 5.0, "speed of sound c_s", lo=0.0, lo_open=True),
+        "p_ref": Option(float, 6.25, "reference pressure p_ref (a noise-control knob in "
+                        "MFM; the paper uses rho_ref c_s^2 / 4)", lo=0.0),
+        "eta": Option(float, 1e-4, "dynamic viscosity eta (Re = rho V0 L / eta)", lo=0.0),
+    },
+    "scheme": {
+        "kernel": Option(str, "wendland_c4", "smoothing kernel",
+                         choices=("cubic_spline", "quintic_spline", "wendland_c2",
+                                  "wendland_c4", "wendland_c6")),
+        "n_ngb": Option(float, 128.0, "effective neighbour number N_ngb = (4 pi/3) H^3 n; "
+                        "allowed range depends on the kernel", lo=8, hi=2000),
+        "courant": Option(float, 0.4, "Courant factor C of the time step", lo=0.0, hi=1.0,
+                          lo_open=True),
+        "slope_limiter_tolerance": Option(int, 1, "0 = most conservative, 1 = default, "
+                                          "2 = aggressive (GIZMO's SLOPE_LIMITER_TOLERANCE)",
+                                          choices=(0, 1, 2)),
+        "riemann": Option(str, "hllc", "interface solver: HLLC or Kurganov-Tadmor",
+                          choices=("hllc", "kt")),
+        "frame": Option(str, "lagrangian", "particles move with the flow (lagrangian) or "
+                        "stay fixed (eulerian)", choices=("lagrangian", "eulerian")),
+        "viscosity_average": Option(str, "arithmetic", "face combination of the particles' "
+                                    "eddy viscosities: arithmetic (eta + mean eta_SFS) or "
+                                    "harmonic (of eta + eta_SFS)",
+                                    choices=("arithmetic", "harmonic")),
+        "viscous_limiter": Option(bool, True, "drop the part of a viscous pair force that "
+                                  "would increase the pair's relative velocity"),
+        "neighbour_skin": Option(float, 0.1, "relative margin of the neighbour search radius "
+                                 "over H", lo=0.01, hi=1.0),
+        "sort_interval": Option(int, 1, "re-sort particles into cell order every this many "
+                                "steps", lo=1, hi=1000000),
+    },
+    "sfs": {
+        "model": Option(str, "none", "explicit subfilter-stress (eddy-viscosity) model"),
+        "filter_width": Option(float, 0.0, "filter width Delta in units of the kernel "
+                               "diameter D_K = 2H (0 switches the model off)", lo=0.0, hi=10.0),
+    },
+    "run": {
+        "t_end": Option(float, 20.0, "end time", lo=0.0, lo_open=True),
+        "output_dir": Option(str, "runs/taylor_green", "directory for series, snapshots, "
+                             "config"),
+        "snapshot_times": Option(list, [], "times at which HDF5 snapshots are written (one is "
+                                 "always written at the end)", check=_snapshot_list),
+        "backend": Option(str, "cpu", "compute backend", choices=("cpu",)),
+        "precision": Option(str, "float64", "floating-point precision of particle arrays",
+                            choices=("float64", "float32")),
+        "series_interval": Option(int, 1, "write a row of series.csv every this many steps",
+                                  lo=1),
+        "progress_interval": Option(float, 10.0, "seconds between progress lines (0: every "
+                                    "step)", lo=0.0),
+        "max_steps": Option(int, 0, "stop after this many steps (0: no limit)", lo=0),
+        "threads": Option(int, 0, "CPU threads (0: all available)", lo=0),
+    },
+}
+
+
+def _section_class(name, options):
+    def spec(k, o):
+        if isinstance(o.default, list):
+            return k, o.type, field(default_factory=lambda d=o.default: list(d))
+        return k, o.type, field(default=o.default)
+    return make_dataclass(name.capitalize() + "Config", [spec(k, o) for k, o in options.items()])
+
+
+SECTION_CLASSES = {name: _section_class(name, opts) for name, opts in SCHEMA.items()}
+
+
+@dataclass
+class Config:
+    """A validated run configuration (one attribute per section)."""
+    case: Any = field(default_factory=SECTION_CLASSES["case"])
+    fluid: Any = field(default_factory=SECTION_CLASSES["fluid"])
+    scheme: Any = field(default_factory=SECTION_CLASSES["scheme"])
+    sfs: Any = field(default_factory=SECTION_CLASSES["sfs"])
+    run: Any = field(default_factory=SECTION_CLASSES["run"])
+
+    def to_dict(self) -> dict:
+        return {s: {f.name: getattr(getattr(self, s), f.name) for f in fields(getattr(self, s))}
+                for s in SCHEMA}
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.to_dict())
+
+    def replace(self, overrides) -> "Config":
+        """A new validated Config with ``section.key=value`` overrides applied."""
+        d = self.to_dict()
+        for item in overrides:
+            _apply_override(d, item)
+        return from_dict(d)
+
+
+def _coerce(section, key, opt: Option, value):
+    where = f"{section}.{key}"
+    if opt.type is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: expected a finite number")
+    elif opt.type is int:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+    elif opt.type is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: expected true or false")
+    elif opt.type is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+    elif opt.type is list:
+        if not isinstance(value, list):
+            raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+        value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                 for v in value]
+    if opt.choices is not None and value not in opt.choices:
+        raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+    if opt.lo is not None and (value < opt.lo or (opt.lo_open and value == opt.lo)):
+        raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+    if opt.hi is not None and (value > opt.hi or (opt.hi_open and value == opt.hi)):
+        raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
+    if opt.check is not None:
+        msg = opt.check(value)
+        if msg:
+            raise ConfigError(f"{where} = {value!r}: {msg}")
+    return value
+
+
+def from_dict(data: dict) -> Config:
+    """Validate a nested dict (as parsed from TOML) into a :class:`Config`."""
+    if not isinstance(data, dict):
+        raise ConfigError("configuration must be a table of sections")
+    sections = {}
+    for sname, sdata in data.items():
+        if sname not in SCHEMA:
+            raise ConfigError(f"unknown section [{sname}]; allowed: "
+                              + ", ".join(f"[{s}]" for s in SCHEMA))
+        if not isinstance(sdata, dict):
+            raise ConfigError(f"[{sname}] must be a table, got {sdata!r}")
+        for key in sdata:
+            if key not in SCHEMA[sname]:
+                raise ConfigError(f"unknown key {sname}.{key}; allowed in [{sname}]: "
+                                  + ", ".join(SCHEMA[sname]))
+    for sname, opts in SCHEMA.items():
+        sdata = data.get(sname, {})
+        values = {k: _coerce(sname, k, o, sdata[k]) if k in sdata else
+                  (list(o.default) if isinstance(o.default, list) else o.default)
+                  for k, o in opts.items()}
+        sections[sname] = SECTION_CLASSES[sname](**values)
+    cfg = Config(**sections)
+    _cross_checks(cfg)
+    return cfg
+
+
+def _cross_checks(cfg: Config):
+    from .kernels import N_NGB_RANGE
+    lo, hi = N_NGB_RANGE[cfg.scheme.kernel]
+    if not lo <= cfg.scheme.n_ngb <= hi:
+        raise ConfigError(f"scheme.n_ngb = {cfg.scheme.n_ngb:g}: expected a number in "
+                          f"[{lo}, {hi}] for kernel {cfg.scheme.kernel!r}")
+    for t in cfg.run.snapshot_times:
+        if not 0.0 <= t <= cfg.run.t_end:
+            raise ConfigError(f"run.snapshot_times = {cfg.run.snapshot_times!r}: every time "
+                              f"must lie in [0, run.t_end = {cfg.run.t_end:g}]")
+    from .sfs import model_names
+    if cfg.sfs.model not in model_names():
+        raise ConfigError(f"sfs.model = {cfg.sfs.model!r}: expected one of "
+                          + ", ".join(repr(m) for m in model_names()))
+
+
+def parse_value(text: str):
+    """Parse the right-hand side of ``--set key=value`` as a TOML value; a bare word that
+    is not valid TOML is taken as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if text and all(ch.isalnum() or ch in "_-./" for ch in text):
+            return text
+        raise ConfigError(f"cannot parse value {text!r} (use TOML syntax: 1.5, \"name\", "
+                          "[0.0, 6.0], true)") from None
+
+
+def _apply_override(d: dict, item: str):
+    if "=" not in item:
+        raise ConfigError(f"override {item!r}: expected section.key=value")
+    key, text = item.split("=", 1)
+    key = key.strip()
+    if key.count(".") != 1:
+        raise ConfigError(f"override {item!r}: expected section.key=value")
+    sname, k = key.split(".")
+    d.setdefault(sname, {})[k] = parse_value(text.strip())
+
+
+def load_config(path=None, overrides=()) -> Config:
+    """Read and validate a TOML file (or the defaults if ``path`` is None), then apply
+    ``section.key=value`` overrides."""
+    data: dict = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as e:
+            raise ConfigError(f"cannot read configuration {str(p)!r}: {e.strerror}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{p}: malformed TOML: {e}") from None
+    for item in overrides:
+        _apply_override(data, item)
+    return from_dict(data)
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def dumps_toml(d: dict) -> str:
+    """Write a two-level dict of scalars and lists as TOML."""
+    out = []
+    for sname, sdata in d.items():
+        out.append(f"[{sname}]")
+        for k, v in sdata.items():
+            out.append(f"{k} = {_toml_value(v)}")
+        out.append("")
+    return "\n".join(out)
+
+
+def schema_markdown() -> str:
+    """The option table as Markdown (used for docs/configuration.md and --help-config)."""
+    lines = ["# Configuration reference", "",
+             "Generated from `sphles.config.SCHEMA`. Every key is optional; unknown keys and "
+             "out-of-range values are errors that name the key.", ""]
+    for sname, opts in SCHEMA.items():
+        lines += [f"## [{sname}]", "", "| key | default | allowed | meaning |",
+                  "|---|---|---|---|"]
+        for k, o in opts.items():
+            lines.append(f"| `{k}` | `{_toml_value(o.default)}` | {o.allowed()} | {o.doc} |")
+        lines.append("")
+    return "\n".join(lines)

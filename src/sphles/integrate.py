@@ -1,0 +1,187 @@
+"""The simulation object: force evaluation, kick-drift-kick stepping, time-step control.
+
+Usable from a notebook::
+
+    from sphles import load_config, Simulation
+    sim = Simulation(load_config("examples/taylor_green_paper.toml", ["case.n=16"]))
+    sim.step(); sim.t, sim.state.v, sim.fields["rho"]
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+
+from . import neighbours as nb
+from .backends import cpu
+from .cases import make_initial_state
+from .config import Config
+from .kernels import kernel_id
+from .physics.flux import RIEMANN_IDS
+from .physics.gradients import LIMITER_CONSTANTS
+from .physics.viscosity import VISCOSITY_AVERAGES
+from .state import DTYPES, ParticleState
+
+
+class SimulationError(RuntimeError):
+    """The run cannot continue (non-finite or non-physical state, failed H solve, ...)."""
+
+
+class Simulation:
+    """WCMFM on periodic particles (METHOD.md sections 1-6).
+
+    Attributes: ``state`` (positions, velocities, masses, H, ids), ``t``, ``step_count``,
+    ``dt`` (the next step), ``acc`` (accelerations) and ``fields`` (per-particle arrays of
+    the last force evaluation: rho, vol, n, kappa, grad_rho, grad_p, J, eta_sfs).
+    Particles are kept in cell order; use ``state.ids`` to follow them.
+    """
+
+    def __init__(self, cfg: Config, state: ParticleState | None = None):
+        self.cfg = cfg
+        if cfg.run.threads:
+            numba.set_num_threads(min(cfg.run.threads, numba.config.NUMBA_NUM_THREADS))
+        self.dtype = DTYPES[cfg.run.precision]
+        st = make_initial_state(cfg) if state is None else state
+        self.state = st.astype(self.dtype)
+        self.box = np.asarray(self.state.box, dtype=np.float64)
+        self.kid = kernel_id(cfg.scheme.kernel)
+        self.n_ngb = float(cfg.scheme.n_ngb)
+        self.h_tol = max(0.05, self.n_ngb / 640.0)
+        tol = LIMITER_CONSTANTS[cfg.scheme.slope_limiter_tolerance]
+        self.alpha_factor, self.s_v, self.psi1, self.psi2 = tol
+        self.s_p = self.s_v
+        self.riemann = RIEMANN_IDS[cfg.scheme.riemann]
+        self.visc_mode = VISCOSITY_AVERAGES[cfg.scheme.viscosity_average]
+        self.t = 0.0
+        self.step_count = 0
+        self.last_dt = 0.0
+        self.pair_count = 0
+        self._since_sort = 0
+        N = self.state.n
+        dt = self.dtype
+        self.fields = {
+            "n": np.zeros(N, dt), "rho": np.zeros(N, dt), "vol": np.zeros(N, dt),
+            "kappa": np.zeros(N, dt), "B": np.zeros((N, 6), dt),
+            "grad_rho": np.zeros((N, 3), dt), "grad_p": np.zeros((N, 3), dt),
+            "J": np.zeros((N, 9), dt), "eta_sfs": np.zeros(N, dt),
+            "vsig": np.zeros(N, dt),
+        }
+        self.force = np.zeros((N, 3), dt)
+        self.acc = np.zeros((N, 3), dt)
+        if not np.all(self.state.H > 0):
+            # Lattice guess: N_ngb particles of volume V_box/N in the sphere of radius H.
+            vol = np.prod(self.box) / N
+            self.state.H[:] = (3.0 * self.n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
+        self.timings = {}
+        self._sort()
+        self.evaluate(self.state.v)
+        self.dt = self.timestep()
+
+    # ----------------------------------------------------------------------------------
+    def _sort(self):
+        """Re-sort particles into cell order (neighbours close in memory)."""
+        st = self.state
+        Hs = st.H * (1.0 + self.cfg.scheme.neighbour_skin)
+        ncell, _ = nb.cell_layout(self.box, float(Hs.max()))
+        cid = nb.cell_indices(st.x, self.box.astype(st.x.dtype), ncell)
+        order, _ = nb.counting_sort(cid, int(np.prod(ncell)))
+        st.permute(order)
+        self.acc = np.ascontiguousarray(self.acc[order])
+        self._since_sort = 0
+
+    def _neighbour_list(self, Hs):
+        st = self.state
+        hmax = float(Hs.max())
+        if 2.0 * hmax >= self.box.min():
+            raise SimulationError(
+                f"kernel search radius {hmax:.4g} exceeds half the smallest box length "
+                f"{self.box.min():.4g}: use more particles, more layers or a smaller n_ngb")
+        ncell, reach = nb.cell_layout(self.box, hmax)
+        boxd = self.box.astype(st.x.dtype)
+        cid = nb.cell_indices(st.x, boxd, ncell)
+        order, cell_start = nb.counting_sort(cid, int(np.prod(ncell)))
+        return nb.build_neighbour_list(st.x, Hs, boxd, ncell, reach, cell_start, order)
+
+    def evaluate(self, v_eval):
+        """Recompute H, densities, gradients and accelerations at the current positions with
+        the velocity ``v_eval`` (the predicted velocity during a step)."""
+        st, f = self.state, self.fields
+        boxd = self.box.astype(st.x.dtype)
+        Hs = (st.H * (1.0 + self.cfg.scheme.neighbour_skin)).astype(st.H.dtype)
+        for _ in range(8):
+            t0 = time.perf_counter()
+            offsets, nbr = self._neighbour_list(Hs)
+            t1 = time.perf_counter()
+            bad = cpu.solve_smoothing_lengths(st.x, boxd, offsets, nbr, st.H, Hs, f["n"],
+                                              self.kid, self.n_ngb, self.h_tol, 50)
+            self._acc_time("neighbours", t1 - t0)
+            self._acc_time("smoothing_length", time.perf_counter() - t1)
+            if bad == 0:
+                break
+            Hs = (np.maximum(Hs, st.H) * 1.25).astype(st.H.dtype)
+        else:
+            raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
+                                  f"length solve did not converge for {bad} particles")
+        f["rho"][:] = st.m * f["n"]
+        f["vol"][:] = 1.0 / f["n"]
+        t0 = time.perf_counter()
+        cpu.gradients(st.x, boxd, offsets, nbr, st.H, f["rho"], v_eval, self.kid,
+                      self.cfg.fluid.c_s, self.alpha_factor, self.s_v, self.s_p,
+                      f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"])
+        t1 = time.perf_counter()
+        self._acc_time("gradients", t1 - t0)
+        self._eddy_viscosity()
+        fl = self.cfg.fluid
+        cpu.forces(st.x, boxd, offsets, nbr, st.H, f["vol"], f["rho"], v_eval, f["B"],
+                   f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
+                   fl.rho_ref, fl.p_ref, fl.c_s, fl.eta, self.visc_mode,
+                   self.cfg.scheme.viscous_limiter, self.psi1, self.psi2, self.riemann,
+                   self.force, f["vsig"])
+        self._acc_time("forces", time.perf_counter() - t1)
+        self.acc = self.force / st.m[:, None]
+        self.pair_count = int(offsets[-1])
+        self.neighbours = (offsets, nbr)
+
+    def _acc_time(self, name, dt):
+        self.timings[name] = self.timings.get(name, 0.0) + dt
+
+    def _eddy_viscosity(self):
+        """eta_SFS per particle from the configured model (zero without a model)."""
+        self.fields["eta_sfs"][:] = 0.0
+
+    def timestep(self):
+        """dt = C min_i dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i/(eta + eta_SFS)."""
+        f = self.fields
+        dx = f["vol"] ** (1.0 / 3.0)
+        dt = self.cfg.scheme.courant * float(np.min(dx / (0.5 * f["vsig"])))
+        visc = self.cfg.fluid.eta + f["eta_sfs"]
+        if np.any(visc > 0):
+            dtv = float(np.min(0.25 * dx ** 2 * f["rho"] / np.maximum(visc, 1e-300)))
+            dt = min(dt, dtv)
+        return dt
+
+    def step(self, dt: float | None = None):
+        """One kick-drift-kick step (METHOD.md section 6) of length ``dt`` (default: the
+        Courant step)."""
+        st = self.state
+        if dt is None:
+            dt = self.dt
+        half = 0.5 * dt
+        st.v += self.acc * half
+        st.x += st.v * dt
+        np.mod(st.x, self.box.astype(st.x.dtype), out=st.x)
+        # np.mod can return box itself for tiny negative inputs: fold back into [0, box).
+        st.x[st.x >= self.box.astype(st.x.dtype)] = 0.0
+        self._since_sort += 1
+        if self._since_sort >= self.cfg.scheme.sort_interval:
+            self._sort()
+        v_pred = st.v + self.acc * half
+        self.evaluate(v_pred)
+        st.v += self.acc * half
+        self.t += dt
+        self.step_count += 1
+        self.last_dt = dt
+        self.dt = self.timestep()
+        return dt

@@ -1,0 +1,99 @@
+"""HDF5 snapshots in the GIZMO/GADGET layout.
+
+``Header`` attributes: Time, BoxSize, NumPart_ThisFile, NumPart_Total, NumPart_Total_HighWord,
+MassTable, NumFilesPerSnapshot, Redshift, Flag_DoublePrecision, plus sphles' own
+(BoxLengths for non-cubic boxes, Step).  ``PartType0`` datasets: Coordinates, Velocities,
+Masses, Density, SmoothingLength (the kernel support radius H, as in GIZMO), ParticleIDs,
+Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient.
+Particles are written in ParticleIDs order.
+"""
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .atomic import atomic_path
+
+REQUIRED = ("Coordinates", "Velocities", "Masses")
+
+
+class SnapshotError(ValueError):
+    """A file is not a readable snapshot (missing, truncated, foreign or inconsistent)."""
+
+
+def write_snapshot(path, sim):
+    """Write the simulation's current state to ``path`` atomically."""
+    st, f = sim.state, sim.fields
+    order = np.argsort(st.ids, kind="stable")
+    fl = sim.cfg.fluid
+    p = fl.p_ref + fl.c_s ** 2 * (f["rho"] - fl.rho_ref)
+    n = st.n
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as h:
+            hd = h.create_group("Header")
+            hd.attrs["Time"] = float(sim.t)
+            hd.attrs["BoxSize"] = float(sim.box.max())
+            hd.attrs["BoxLengths"] = np.asarray(sim.box, dtype=np.float64)
+            npart = np.array([n, 0, 0, 0, 0, 0], dtype=np.uint32)
+            hd.attrs["NumPart_ThisFile"] = npart
+            hd.attrs["NumPart_Total"] = npart
+            hd.attrs["NumPart_Total_HighWord"] = np.zeros(6, dtype=np.uint32)
+            hd.attrs["MassTable"] = np.zeros(6)
+            hd.attrs["NumFilesPerSnapshot"] = 1
+            hd.attrs["Redshift"] = 0.0
+            hd.attrs["Flag_DoublePrecision"] = int(st.x.dtype == np.float64)
+            hd.attrs["Step"] = int(sim.step_count)
+            g = h.create_group("PartType0")
+            g["Coordinates"] = st.x[order]
+            g["Velocities"] = st.v[order]
+            g["Masses"] = st.m[order]
+            g["Density"] = f["rho"][order]
+            g["SmoothingLength"] = st.H[order]
+            g["ParticleIDs"] = st.ids[order].astype(np.uint64)
+            g["Pressure"] = p[order]
+            g["Acceleration"] = sim.acc[order]
+            g["EddyViscosity"] = f["eta_sfs"][order]
+            g["ConditionNumber"] = f["kappa"][order]
+            g["VelocityGradient"] = f["J"][order].reshape(n, 3, 3)
+    return Path(path)
+
+
+def read_snapshot(path):
+    """Read a snapshot into a dict: 'Time', 'BoxLengths' and the PartType0 datasets.
+
+    Raises :class:`SnapshotError` for a missing, truncated or foreign file.
+    """
+    path = Path(path)
+    try:
+        h = h5py.File(path, "r")
+    except (OSError, ValueError) as e:
+        raise SnapshotError(f"{path}: not a readable HDF5 file ({e})") from None
+    with h:
+        if "Header" not in h or "PartType0" not in h:
+            raise SnapshotError(f"{path}: not a GADGET/GIZMO snapshot (no Header or PartType0)")
+        hd = h["Header"].attrs
+        g = h["PartType0"]
+        missing = [k for k in REQUIRED if k not in g]
+        if missing:
+            raise SnapshotError(f"{path}: PartType0 lacks {', '.join(missing)}")
+        out = {"Time": float(hd.get("Time", 0.0))}
+        box = hd.get("BoxLengths", None)
+        if box is None:
+            b = float(hd["BoxSize"])
+            box = np.array([b, b, b])
+        out["BoxLengths"] = np.asarray(box, dtype=np.float64)
+        n = g["Coordinates"].shape[0]
+        try:
+            for k in g:
+                out[k] = g[k][()]
+        except (OSError, KeyError) as e:
+            raise SnapshotError(f"{path}: truncated or corrupt dataset ({e})") from None
+        for k, v in out.items():
+            if isinstance(v, np.ndarray) and k != "BoxLengths" and v.shape[0] != n:
+                raise SnapshotError(f"{path}: dataset {k} has {v.shape[0]} rows, "
+                                    f"Coordinates has {n}")
+    return out
+
+
+def snapshot_name(index):
+    return f"snapshot_{index:04d}.h5"

@@ -1,0 +1,119 @@
+"""Periodic cell grid, cell-sorted particle order and the neighbour list.
+
+The list is symmetric: j is a neighbour of i iff r_ij < max(Hs_i, Hs_j), where Hs >= H is the
+search radius (the support radius plus a skin, so the H solve can grow H without a rebuild).
+Stored in CSR form (``offsets``, ``neighbours``), self excluded, ordered by the cell
+traversal, so every pass over it is deterministic.
+"""
+import numpy as np
+import numba
+from numba import prange
+
+from .jit import loop
+from .physics.geometry import minimum_image
+
+
+def cell_layout(box, cell_min):
+    """Number of cells per dimension (>= 1) so that every cell is at least ``cell_min`` wide,
+    and the reach m (cells to visit either side) so that m cells span the search radius."""
+    box = np.asarray(box, dtype=np.float64)
+    # Cells of half the search radius: 5^3 cells of (r/2)^3 hold 15.6 r^3 of candidates
+    # against 27 r^3 for 3^3 cells of width r (1.7x fewer distance checks).
+    ncell = np.maximum(1, np.floor(box / (0.5 * cell_min))).astype(np.int64)
+    reach = 2
+    return ncell, reach
+
+
+@loop(parallel=False)
+def cell_indices(x, box, ncell):
+    """Flat cell index of every particle (positions must lie in [0, box))."""
+    n = x.shape[0]
+    cid = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c0 = min(int(x[i, 0] / box[0] * ncell[0]), ncell[0] - 1)
+        c1 = min(int(x[i, 1] / box[1] * ncell[1]), ncell[1] - 1)
+        c2 = min(int(x[i, 2] / box[2] * ncell[2]), ncell[2] - 1)
+        cid[i] = (c0 * ncell[1] + c1) * ncell[2] + c2
+    return cid
+
+
+@loop(parallel=False)
+def counting_sort(cid, ncells_total):
+    """Stable permutation sorting particles by cell, and cell_start (length ncells + 1)."""
+    n = cid.shape[0]
+    count = np.zeros(ncells_total + 1, dtype=np.int64)
+    for i in range(n):
+        count[cid[i] + 1] += 1
+    for c in range(ncells_total):
+        count[c + 1] += count[c]
+    start = count.copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cid[i]
+        order[start[c]] = i
+        start[c] += 1
+    return order, count
+
+
+@numba.njit(cache=True, inline="always")
+def _cell_range(c, m, nc):
+    """(first offset, count, wrap) of the cells to visit along one dimension."""
+    if 2 * m + 1 >= nc:
+        return 0, nc, False
+    return c - m, 2 * m + 1, True
+
+
+@loop
+def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fill):
+    n = x.shape[0]
+    bx, by, bz = box[0], box[1], box[2]
+    for i in prange(n):
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
+        hi = Hs[i]
+        c0 = min(int(xi / bx * ncell[0]), ncell[0] - 1)
+        c1 = min(int(yi / by * ncell[1]), ncell[1] - 1)
+        c2 = min(int(zi / bz * ncell[2]), ncell[2] - 1)
+        s0, k0, w0 = _cell_range(c0, reach, ncell[0])
+        s1, k1, w1 = _cell_range(c1, reach, ncell[1])
+        s2, k2, w2 = _cell_range(c2, reach, ncell[2])
+        cnt = 0
+        pos = offsets[i] if fill else 0
+        for a in range(k0):
+            ca = (s0 + a) % ncell[0] if w0 else a
+            for b in range(k1):
+                cb = (s1 + b) % ncell[1] if w1 else b
+                for e in range(k2):
+                    ce = (s2 + e) % ncell[2] if w2 else e
+                    c = (ca * ncell[1] + cb) * ncell[2] + ce
+                    for p in range(cell_start[c], cell_start[c + 1]):
+                        j = order[p]
+                        if j == i:
+                            continue
+                        dx = minimum_image(x[j, 0] - xi, bx)
+                        dy = minimum_image(x[j, 1] - yi, by)
+                        dz = minimum_image(x[j, 2] - zi, bz)
+                        h = max(hi, Hs[j])
+                        if dx * dx + dy * dy + dz * dz < h * h:
+                            if fill:
+                                out[pos] = j
+                                pos += 1
+                            cnt += 1
+        if not fill:
+            out[i] = cnt
+
+
+def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order):
+    """CSR neighbour list (see module docstring); ``order``/``cell_start`` from
+    :func:`counting_sort` of the particles' cell indices.
+
+    Requires the cell width times ``reach`` to be >= max(Hs) and max(Hs) < box/2.
+    """
+    n = x.shape[0]
+    counts = np.empty(n, dtype=np.int64)
+    dummy = np.empty(0, dtype=np.int64)
+    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, dummy, counts, False)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    nbr = np.empty(offsets[-1], dtype=np.int32)
+    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True)
+    return offsets, nbr

@@ -1,0 +1,112 @@
+"""The MFM pair flux: momentum change rate of particle a from its face with particle b.
+
+Paper eq. (4.2): M_i dv_i/dt = sum_j [-p*_ij A_ij + (tau_visc + tau_SFS)_ij A_ij].
+Composition of the pure pieces in geometry, gradients, riemann and viscosity:
+face area -> reconstruction to the face midpoint with the limited gradients -> pairwise
+limiter -> Riemann problem in the frame moving with v_f = (v_a + v_b)/2 along n = A/|A| ->
+pressure and viscous momentum flux (METHOD.md sections 2-5).
+
+Particle data are passed as tuples:
+  P = (V, H, rho, p, vx, vy, vz), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
+  J = 9-tuple velocity gradient (row-major), eta_sfs = eddy viscosity.
+"""
+import math
+
+from ..jit import physics
+from ..kernels import kernel_w_dw
+from .geometry import face_area
+from .gradients import pairwise_limit
+from .riemann import interface_pressure, kt_momentum_flux
+from .viscosity import face_viscosity, viscous_face_force
+
+RIEMANN_HLLC = 0
+RIEMANN_KT = 1
+RIEMANN_IDS = {"hllc": RIEMANN_HLLC, "kt": RIEMANN_KT}
+
+
+@physics
+def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2):
+    """Face values of one field from a and from b (face at x_a + (hx, hy, hz)), limited
+    pairwise."""
+    face_a = fa + ga[0] * hx + ga[1] * hy + ga[2] * hz
+    face_b = fb - (gb[0] * hx + gb[1] * hy + gb[2] * hz)
+    return pairwise_limit(fa, fb, face_a, face_b, psi1, psi2)
+
+
+@physics
+def mfm_pair_force(dx, dy, dz, r, kid,
+                   Pa, Ba, gra, gpa, Ja, sfs_a,
+                   Pb, Bb, grb, gpb, Jb, sfs_b,
+                   c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann):
+    """Momentum change rate (Fx, Fy, Fz) of a from b; b receives exactly the negative.
+
+    (dx, dy, dz) = x_b - x_a (minimum image), r its length, kid the kernel id.
+    """
+    Va, Ha, rhoa, pa, vxa, vya, vza = Pa
+    Vb, Hb, rhob, pb, vxb, vyb, vzb = Pb
+    Wa = 0.0
+    dWa = 0.0
+    Wb = 0.0
+    dWb = 0.0
+    if r < Ha:
+        Wa, dWa = kernel_w_dw(kid, r, Ha)
+    if r < Hb:
+        Wb, dWb = kernel_w_dw(kid, r, Hb)
+    Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
+    Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+    if not (Aabs > 0.0):
+        return 0.0, 0.0, 0.0
+    nx = Ax / Aabs
+    ny = Ay / Aabs
+    nz = Az / Aabs
+
+    hx = 0.5 * dx
+    hy = 0.5 * dy
+    hz = 0.5 * dz
+    rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2)
+    p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2)
+    vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
+                                  hx, hy, hz, psi1, psi2)
+    vy_L, vy_R = reconstruct_pair(vya, vyb, (Ja[3], Ja[4], Ja[5]), (Jb[3], Jb[4], Jb[5]),
+                                  hx, hy, hz, psi1, psi2)
+    vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
+                                  hx, hy, hz, psi1, psi2)
+    # The face frame moves with v_f = (v_a + v_b)/2; only normal components enter p*.
+    vfn = 0.5 * ((vxa + vxb) * nx + (vya + vyb) * ny + (vza + vzb) * nz)
+    vL = vx_L * nx + vy_L * ny + vz_L * nz - vfn
+    vR = vx_R * nx + vy_R * ny + vz_R * nz - vfn
+    dvn = 0.5 * ((vxa - vxb) * nx + (vya - vyb) * ny + (vza - vzb) * nz)
+
+    if riemann == RIEMANN_KT:
+        pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
+        if not (math.isfinite(pstar) and math.isfinite(g)):
+            pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
+                                       rhoa, dvn, pa, rhob, -dvn, pb, c_s)
+            g = 0.0
+        Fx = -pstar * Ax - g * Aabs * (vx_R - vx_L)
+        Fy = -pstar * Ay - g * Aabs * (vy_R - vy_L)
+        Fz = -pstar * Az - g * Aabs * (vz_R - vz_L)
+    else:
+        pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
+                                   rhoa, dvn, pa, rhob, -dvn, pb, c_s)
+        Fx = -pstar * Ax
+        Fy = -pstar * Ay
+        Fz = -pstar * Az
+
+    eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
+    if eta_f > 0.0:
+        rinv = 1.0 / r
+        vx, vy, vz = viscous_face_force(Ja, Jb, vxb - vxa, vyb - vya, vzb - vza,
+                                        dx * rinv, dy * rinv, dz * rinv, r, eta_f,
+                                        Ax, Ay, Az, visc_limit)
+        Fx += vx
+        Fy += vy
+        Fz += vz
+    return Fx, Fy, Fz
+
+
+@physics
+def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_s):
+    """v_sig,ij = 2 c_s - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i (METHOD.md section 6)."""
+    w = (dvx * dx + dvy * dy + dvz * dz) / r
+    return 2.0 * c_s - min(0.0, w)

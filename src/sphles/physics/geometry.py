@@ -1,0 +1,149 @@
+"""Smoothing length, number density, MLS matrices and effective faces.
+
+Notation of Hopkins (2015, MNRAS 450, 53, section 2) with METHOD.md section 1-2:
+x_ij = x_j - x_i (minimum image), H_i the kernel support radius, n_i = sum_j W(r_ij, H_i)
+(self term included), V_i = 1/n_i, E_i = sum_{j!=i} W(r_ij, H_i) x_ij x_ij^T, B_i = E_i^-1 and
+A_ij = V_i W(r_ij, H_i) B_i x_ij + V_j W(r_ij, H_j) B_j x_ij  (Hopkins 2015, eq. 18).
+
+Symmetric 3x3 matrices are 6-tuples (xx, xy, xz, yy, yz, zz).
+"""
+import math
+
+from ..jit import physics
+
+#: Largest condition number accepted for E before it is regularised (METHOD.md section 2).
+KAPPA_MAX = 1.0e4
+#: 4 pi / 3
+FOUR_PI_3 = 4.0 * math.pi / 3.0
+
+
+@physics
+def minimum_image(d, box):
+    """Wrap a coordinate difference into [-box/2, box/2] (periodic minimum image).
+
+    Antisymmetric bit for bit: minimum_image(-d) == -minimum_image(d), because negation is
+    exact and IEEE rounding is symmetric.
+    """
+    if d > 0.5 * box:
+        return d - box
+    if d < -0.5 * box:
+        return d + box
+    return d
+
+
+@physics
+def effective_neighbour_number(H, n):
+    """N_eff = (4 pi / 3) H^3 n: the neighbour number the H solve drives to N_ngb."""
+    return FOUR_PI_3 * H * H * H * n
+
+
+@physics
+def smoothing_length_update(H, n, dn_dH, n_ngb, lo, hi):
+    """One safeguarded Newton step for (4 pi/3) H^3 n(H) = N_ngb.
+
+    Returns (H_new, lo, hi): the bracket [lo, hi] is tightened by the sign of the residual;
+    the Newton step (in H, limited to a factor of 1.5 either way) is replaced by bisection
+    (geometric mean) when it leaves the bracket.  ``hi <= 0`` means "no upper bound yet".
+    """
+    neff = FOUR_PI_3 * H * H * H * n
+    err = neff - n_ngb
+    if err < 0.0:
+        lo = H
+    else:
+        hi = H
+    dneff = FOUR_PI_3 * H * H * (3.0 * n + H * dn_dH)
+    if dneff > 0.0 and math.isfinite(dneff):
+        Hn = H - err / dneff
+    else:
+        Hn = -1.0
+    Hn = min(max(Hn, H / 1.5), H * 1.5)
+    if Hn <= lo or (hi > 0.0 and Hn >= hi):
+        if hi <= 0.0:
+            Hn = 1.26 * H
+        elif lo <= 0.0:
+            Hn = H / 1.26
+        else:
+            Hn = math.sqrt(lo * hi)
+    return Hn, lo, hi
+
+
+@physics
+def sym3_det(a, b, c, d, e, f):
+    """Determinant of the symmetric matrix [[a,b,c],[b,d,e],[c,e,f]]."""
+    return a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+
+
+@physics
+def sym3_inverse(a, b, c, d, e, f):
+    """Inverse of a symmetric 3x3 matrix by cofactors; returns a 6-tuple (NaN if singular)."""
+    det = sym3_det(a, b, c, d, e, f)
+    inv = 1.0 / det
+    return ((d * f - e * e) * inv, (c * e - b * f) * inv, (b * e - c * d) * inv,
+            (a * f - c * c) * inv, (b * c - a * e) * inv, (a * d - b * b) * inv)
+
+
+@physics
+def sym3_frobenius(m):
+    """Frobenius norm of a symmetric 3x3 matrix given as a 6-tuple."""
+    return math.sqrt(m[0] * m[0] + m[3] * m[3] + m[5] * m[5]
+                     + 2.0 * (m[1] * m[1] + m[2] * m[2] + m[4] * m[4]))
+
+
+@physics
+def mls_inverse(E):
+    """B = E^-1 with the conditioning safeguard of METHOD.md section 2.
+
+    kappa = max(1, ||E||_F ||E^-1||_F / 3).  If kappa > 1e4 (or E is singular), add eps I with
+    eps = 1.05 tr(E) / (3 1e4), growing eps by 1.2x until kappa < 1e4.  Returns (B, kappa),
+    kappa being the condition number of the matrix actually inverted.
+    """
+    a, b, c, d, e, f = E
+    nE = sym3_frobenius(E)
+    B = sym3_inverse(a, b, c, d, e, f)
+    kappa = nE * sym3_frobenius(B) / 3.0
+    if math.isfinite(kappa) and kappa <= KAPPA_MAX:
+        return B, max(1.0, kappa)
+    tr = a + d + f
+    eps = 1.05 * tr / (3.0 * KAPPA_MAX)
+    if not (eps > 0.0):
+        eps = 1.0e-300 + abs(tr) + nE  # degenerate E (no neighbours): any positive shift
+    for _ in range(200):
+        Er = (a + eps, b, c, d + eps, e, f + eps)
+        B = sym3_inverse(Er[0], b, c, Er[3], e, Er[5])
+        kappa = sym3_frobenius(Er) * sym3_frobenius(B) / 3.0
+        if math.isfinite(kappa) and kappa < KAPPA_MAX:
+            break
+        eps *= 1.2
+    return B, max(1.0, kappa)
+
+
+@physics
+def sym3_apply(B, x, y, z):
+    """B . (x, y, z) for a symmetric 6-tuple B."""
+    return (B[0] * x + B[1] * y + B[2] * z,
+            B[1] * x + B[3] * y + B[4] * z,
+            B[2] * x + B[4] * y + B[5] * z)
+
+
+@physics
+def face_area(dx, dy, dz, r, Vi, Wi, dWi, Bi, Vj, Wj, dWj, Bj):
+    """Effective face area vector A_ij from i towards j (Hopkins 2015, eq. 18).
+
+    A_ij = (V_i W(r, H_i) B_i + V_j W(r, H_j) B_j) x_ij with x_ij = (dx, dy, dz) = x_j - x_i.
+    Falls back to the SPH-like face -(V_i^2 dW_i/dr + V_j^2 dW_j/dr) x_ij / r when
+    A_ij . x_ij < 0 (METHOD.md section 2).  Swapping (i, j) and negating x_ij gives -A_ij
+    bit for bit: every operation is symmetric in the two particles' terms.
+    """
+    ax, ay, az = sym3_apply(Bi, dx, dy, dz)
+    bx, by, bz = sym3_apply(Bj, dx, dy, dz)
+    si = Vi * Wi
+    sj = Vj * Wj
+    Ax = si * ax + sj * bx
+    Ay = si * ay + sj * by
+    Az = si * az + sj * bz
+    if Ax * dx + Ay * dy + Az * dz < 0.0:
+        s = -(Vi * Vi * dWi + Vj * Vj * dWj) / r
+        Ax = s * dx
+        Ay = s * dy
+        Az = s * dz
+    return Ax, Ay, Az

@@ -1,0 +1,68 @@
+"""Approximate Riemann solvers for the MFM momentum flux (METHOD.md section 4).
+
+States are one-dimensional along the face normal n, in the frame of the face: rho, normal
+velocity v, pressure p on the left (particle i) and right (particle j) side; the sound speed
+of the barotropic EOS is the constant c = c_s.
+"""
+import math
+
+from ..jit import physics
+
+
+@physics
+def hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
+    """HLLC star pressure and contact speed (p*, S*) (Toro 2009, section 10.4; Hopkins 2015).
+
+    S_L = min(v_L, v_R) - c, S_R = max(v_L, v_R) + c, a = rho_L (S_L - v_L),
+    b = rho_R (S_R - v_R), S* = (p_R - p_L + a v_L - b v_R)/(a - b),
+    p* = (p_L b - p_R a + a b (v_R - v_L))/(b - a).
+    """
+    S_L = min(v_L, v_R) - c
+    S_R = max(v_L, v_R) + c
+    a = rho_L * (S_L - v_L)
+    b = rho_R * (S_R - v_R)
+    s_star = (p_R - p_L + a * v_L - b * v_R) / (a - b)
+    p_star = (p_L * b - p_R * a + a * b * (v_R - v_L)) / (b - a)
+    return p_star, s_star
+
+
+@physics
+def rusanov_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
+    """Rusanov-type (local Lax-Friedrichs) interface pressure, the last-resort fallback:
+    p* = (p_L + p_R)/2 + S (rho_L + rho_R)/4 (v_L - v_R), S = max(|v_L|, |v_R|) + c,
+    clipped at zero."""
+    S = max(abs(v_L), abs(v_R)) + c
+    p = 0.5 * (p_L + p_R) + 0.25 * S * (rho_L + rho_R) * (v_L - v_R)
+    return max(p, 0.0)
+
+
+@physics
+def kt_momentum_flux(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
+    """Kurganov-Tadmor interface in MFM form (Kurganov & Tadmor 2000; paper App. A).
+
+    S = max(|v_L| + c, |v_R| + c), f_L = rho_L (v_L + S), f_R = rho_R (v_R - S),
+    Dn = rho_L v_L - rho_R v_R + S (rho_L + rho_R); returns (p*, g) with
+    p* = (f_L p_R - f_R p_L)/Dn and g = f_L f_R / Dn, the coefficient of the velocity-jump
+    term (v_R_vec - v_L_vec) g of the momentum flux per unit area.
+    """
+    S = max(abs(v_L) + c, abs(v_R) + c)
+    f_L = rho_L * (v_L + S)
+    f_R = rho_R * (v_R - S)
+    Dn = rho_L * v_L - rho_R * v_R + S * (rho_L + rho_R)
+    return (f_L * p_R - f_R * p_L) / Dn, f_L * f_R / Dn
+
+
+@physics
+def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j, vj_n, p_j, c):
+    """HLLC p* with fallbacks: if p* is negative or not finite, retry with the first-order
+    (particle) states, then use the Rusanov estimate.  Never returns NaN for finite input."""
+    p, _ = hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c)
+    if p >= 0.0 and math.isfinite(p):
+        return p
+    p, _ = hllc_star(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
+    if p >= 0.0 and math.isfinite(p):
+        return p
+    p = rusanov_pressure(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
+    if math.isfinite(p):
+        return p
+    return 0.0

@@ -38,11 +38,12 @@ FASTMATH = {"nsz", "arcp", "afn"}
 
 def physics(fn):
     """Compile a pure physics function (scalars/tuples in, scalars/tuples out)."""
-    return numba.njit(cache=True, fastmath=FASTMATH)(fn)
+    return numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")(fn)
 
 
 def loop(fn=None, *, parallel=True):
     """Compile a backend loop (``prange`` over particles when ``parallel``)."""
     def wrap(f):
-        return numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel)(f)
+        return numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel,
+                          error_model="numpy")(f)
     return wrap(fn) if fn is not None else wrap

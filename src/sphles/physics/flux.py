@@ -25,12 +25,12 @@ RIEMANN_IDS = {"hllc": RIEMANN_HLLC, "kt": RIEMANN_KT}
 
 
 @physics
-def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2):
+def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive):
     """Face values of one field from a and from b (face at x_a + (hx, hy, hz)), limited
-    pairwise."""
+    pairwise (sign-preserving for the positive quantities rho and p)."""
     face_a = fa + ga[0] * hx + ga[1] * hy + ga[2] * hz
     face_b = fb - (gb[0] * hx + gb[1] * hy + gb[2] * hz)
-    return pairwise_limit(fa, fb, face_a, face_b, psi1, psi2)
+    return pairwise_limit(fa, fb, face_a, face_b, psi1, psi2, positive)
 
 
 @physics
@@ -63,14 +63,14 @@ def mfm_pair_force(dx, dy, dz, r, kid,
     hx = 0.5 * dx
     hy = 0.5 * dy
     hz = 0.5 * dz
-    rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2)
-    p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2)
+    rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True)
+    p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True)
     vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
-                                  hx, hy, hz, psi1, psi2)
+                                  hx, hy, hz, psi1, psi2, False)
     vy_L, vy_R = reconstruct_pair(vya, vyb, (Ja[3], Ja[4], Ja[5]), (Jb[3], Jb[4], Jb[5]),
-                                  hx, hy, hz, psi1, psi2)
+                                  hx, hy, hz, psi1, psi2, False)
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
-                                  hx, hy, hz, psi1, psi2)
+                                  hx, hy, hz, psi1, psi2, False)
     # The face frame moves with v_f = (v_a + v_b)/2; only normal components enter p*.
     vfn = 0.5 * ((vxa + vxb) * nx + (vya + vyb) * ny + (vza + vzb) * nz)
     vL = vx_L * nx + vy_L * ny + vz_L * nz - vfn
@@ -98,7 +98,7 @@ def mfm_pair_force(dx, dy, dz, r, kid,
         rinv = 1.0 / r
         vx, vy, vz = viscous_face_force(Ja, Jb, vxb - vxa, vyb - vya, vzb - vza,
                                         dx * rinv, dy * rinv, dz * rinv, r, eta_f,
-                                        Ax, Ay, Az, visc_limit)
+                                        Ax, Ay, Az, visc_limit, (1e-8 * c_s) ** 2)
         Fx += vx
         Fy += vy
         Fz += vz

@@ -46,9 +46,13 @@ def gradient_limiter_factor(gnorm, d_plus, d_minus, H, alpha, s):
 
 
 @physics
-def _expand_bound(f, d1, upward):
-    """f + d1 (upward) or f - d1, shrunk towards zero instead of crossing it."""
+def _expand_bound(f, d1, upward, positive):
+    """f + d1 (upward) or f - d1; for positive quantities (density, pressure) shrunk
+    towards zero instead of crossing it.  Velocities are not sign-preserved: their sign
+    depends on the frame, and the scheme must stay Galilean invariant."""
     g = f + d1 if upward else f - d1
+    if not positive:
+        return g
     if f > 0.0 and g <= 0.0:
         return f * f / (f + d1)
     if f < 0.0 and g >= 0.0:
@@ -57,7 +61,7 @@ def _expand_bound(f, d1, upward):
 
 
 @physics
-def pairwise_limit(fi, fj, face_i, face_j, psi1, psi2):
+def pairwise_limit(fi, fj, face_i, face_j, psi1, psi2, positive):
     """Clip the two reconstructed face values of one field (Hopkins 2015, App. B).
 
     fi, fj: particle values; face_i, face_j: the linear extrapolations from i and from j.
@@ -72,13 +76,13 @@ def pairwise_limit(fi, fj, face_i, face_j, psi1, psi2):
     d2 = psi2 * D
     fbar = 0.5 * (fi + fj)
     if fi < fj:
-        f_minus = _expand_bound(fi, d1, False)
-        f_plus = _expand_bound(fj, d1, True)
+        f_minus = _expand_bound(fi, d1, False, positive)
+        f_plus = _expand_bound(fj, d1, True, positive)
         li = min(max(face_i, f_minus), fbar + d2)
         lj = max(min(face_j, f_plus), fbar - d2)
     else:
-        f_minus = _expand_bound(fj, d1, False)
-        f_plus = _expand_bound(fi, d1, True)
+        f_minus = _expand_bound(fj, d1, False, positive)
+        f_plus = _expand_bound(fi, d1, True, positive)
         li = max(min(face_i, f_plus), fbar - d2)
         lj = min(max(face_j, f_minus), fbar + d2)
     return li, lj

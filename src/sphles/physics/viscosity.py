@@ -57,23 +57,25 @@ def deviatoric_stress(G, eta):
 
 
 @physics
-def limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz):
+def limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2):
     """Remove the part of the pair force on i that would increase |v_j - v_i|.
 
     The force on i is F and on j is -F, so d|v_j - v_i|^2/dt = -2 (1/m_i + 1/m_j) F.dv and
     the pair's kinetic energy changes at the rate -F.dv.  If F.dv < 0 the component of F
-    along dv is dropped: the pair then neither gains energy nor separates in velocity.
+    along dv is removed: F' = F - (F.dv) dv / (|dv|^2 + delta^2).  The tiny velocity scale
+    delta (1e-8 c_s in the scheme) makes F' continuous at dv = 0, where the direction of
+    dv is round-off; for |dv| >> delta the pair's energy can then rise at most at the rate
+    |F.dv| delta^2/|dv|^2 (relative 1e-16 for |dv| = c_s).
     """
     fdv = Fx * dvx + Fy * dvy + Fz * dvz
     if fdv >= 0.0:
         return Fx, Fy, Fz
-    dv2 = dvx * dvx + dvy * dvy + dvz * dvz
-    s = fdv / dv2
+    s = fdv / (dvx * dvx + dvy * dvy + dvz * dvz + delta2)
     return Fx - s * dvx, Fy - s * dvy, Fz - s * dvz
 
 
 @physics
-def viscous_face_force(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r, eta_f, Ax, Ay, Az, limit):
+def viscous_face_force(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r, eta_f, Ax, Ay, Az, limit, delta2):
     """Viscous momentum change rate of i from the face with j: +tau(G_face) . A_ij,
     optionally limited by :func:`limit_viscous_force`."""
     G = face_velocity_gradient(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r)
@@ -82,5 +84,5 @@ def viscous_face_force(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r, eta_f, Ax, Ay, Az, 
     Fy = t[1] * Ax + t[3] * Ay + t[4] * Az
     Fz = t[2] * Ax + t[4] * Ay + t[5] * Az
     if limit:
-        return limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz)
+        return limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2)
     return Fx, Fy, Fz

@@ -1,0 +1,127 @@
+"""Conservation, invariance and accuracy of the full scheme on small particle numbers."""
+import math
+
+import numpy as np
+
+from sphles import Simulation
+from sphles.cases import make_initial_state
+
+from conftest import kinetic_energy
+
+
+def _run_to(sim, T):
+    ts, es = [sim.t], [kinetic_energy(sim)]
+    while sim.t < T - 1e-12:
+        sim.step(min(sim.dt, T - sim.t))
+        ts.append(sim.t)
+        es.append(kinetic_energy(sim))
+    return np.array(ts), np.array(es)
+
+
+def test_mass_exact_and_momentum_round_off_in_disordered_flow(cfg_factory):
+    cfg = cfg_factory("case.name=uniform", "case.n=10", "case.jitter=0.8", "fluid.c_s=1.0",
+                      "fluid.p_ref=0.25", "fluid.eta=0.01")
+    st = make_initial_state(cfg)
+    rng = np.random.default_rng(7)
+    st.v = rng.normal(size=st.v.shape) * 0.3
+    st.m = st.m * (1.0 + 0.2 * rng.random(st.n))       # unequal masses
+    sim = Simulation(cfg, state=st)
+    m0 = sim.state.m.sum()
+    p0 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+    scale = float(np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1)))
+    for _ in range(60):
+        sim.step()
+    p1 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+    assert sim.state.m.sum() == m0
+    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
+    assert kinetic_energy(sim) < 0.5 * float(np.sum(st.m * np.sum(st.v ** 2, 1))) / np.prod(sim.box)
+
+
+def test_pair_forces_sum_to_zero(cfg_factory):
+    cfg = cfg_factory("case.name=uniform", "case.n=9", "case.jitter=0.9", "fluid.eta=0.1")
+    st = make_initial_state(cfg)
+    st.v = np.random.default_rng(8).normal(size=st.v.shape)
+    sim = Simulation(cfg, state=st)
+    total = sim.force.sum(axis=0)
+    assert np.max(np.abs(total)) < 1e-13 * np.abs(sim.force).sum()
+
+
+def test_galilean_invariance_lagrangian(cfg_factory):
+    """A uniform velocity added to the TGV leaves the comoving flow unchanged (to
+    round-off, amplified only mildly over a few steps)."""
+    U = np.array([0.7, -0.45, 0.3])
+    base = cfg_factory("case.n=12", "fluid.eta=0.001")
+    boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
+    a, b = Simulation(base), Simulation(boosted)
+    for _ in range(8):
+        dt = a.dt
+        assert abs(b.dt - dt) < 1e-12 * dt
+        a.step(dt)
+        b.step(dt)
+    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
+    dv = b.state.v[ib] - U - a.state.v[ia]
+    L = b.box
+    dx = (b.state.x[ib] - U * b.t - a.state.x[ia] + 0.5 * L) % L - 0.5 * L
+    assert np.max(np.abs(dv)) < 1e-11
+    assert np.max(np.abs(dx)) < 1e-11
+
+
+def _sound_speed(cfg_factory, n):
+    cfg = cfg_factory("case.name=sound_wave", f"case.n={n}", "case.layers=8",
+                      "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0", "fluid.eta=0")
+    sim = Simulation(cfg)
+    k = 2 * math.pi
+    ts, ph = [], []
+    while True:
+        x, v = sim.state.x[:, 0], sim.state.v[:, 0]
+        ts.append(sim.t)
+        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
+        if sim.t >= 1.0 - 1e-12:
+            break
+        sim.step(min(sim.dt, 1.0 - sim.t))
+    return np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+
+
+def test_sound_wave_speed_and_convergence(cfg_factory):
+    """Phase speed of a plane wave over one period (c_s = 1): within 1 % at 64 particles
+    per wavelength, and the error falls at second order (measured 1.8 % -> 0.5 %)."""
+    c32 = _sound_speed(cfg_factory, 32)
+    c64 = _sound_speed(cfg_factory, 64)
+    assert abs(c64 - 1.0) < 0.01
+    order = math.log2(abs(c32 - 1.0) / abs(c64 - 1.0))
+    assert order > 1.5
+
+
+def _tgv2d_rate(cfg_factory, n):
+    nu = 0.05
+    cfg = cfg_factory("case.name=taylor_green_2d", f"case.n={n}", "case.layers=8",
+                      "case.velocity=0.2", "fluid.c_s=2.0", "fluid.p_ref=1.0",
+                      f"fluid.eta={nu}")
+    ts, es = _run_to(Simulation(cfg), 1.0)
+    m = ts > 0.1
+    return -np.polyfit(ts[m], np.log(es[m]), 1)[0] / (4 * nu)
+
+
+def test_viscous_2d_taylor_green_decay_rate(cfg_factory):
+    """e_v of the 2-D TGV decays as exp(-4 nu k^2 t) (k = 1).  Ma = 0.1, nu = 0.05.
+    The numerical part (HLLC dissipation ~ c_s d^3 and the viscous limiter's bias) is
+    22 % at 16 and 3.8 % at 32 particles per 2 pi; we require < 6 % at 32 and that
+    the error falls with resolution."""
+    r16 = _tgv2d_rate(cfg_factory, 16)
+    r32 = _tgv2d_rate(cfg_factory, 32)
+    assert abs(r32 - 1.0) < 0.06
+    assert abs(r32 - 1.0) < 0.5 * abs(r16 - 1.0)
+
+
+def test_taylor_green_3d_short_run(cfg_factory):
+    cfg = cfg_factory("case.n=16")
+    sim = Simulation(cfg)
+    assert abs(kinetic_energy(sim) - 0.125) < 1e-14
+    ts, es = _run_to(sim, 0.3)
+    assert np.all(np.isfinite(sim.state.v)) and np.all(np.isfinite(sim.fields["rho"]))
+    rate = np.diff(es) / np.diff(ts)
+    assert np.all(rate < 0)                          # monotone decay
+    # smooth: the dissipation rate changes by < 1 % of itself from step to step
+    assert np.max(np.abs(np.diff(rate))) < 0.01 * np.max(np.abs(rate))
+    assert 0.85 < es[-1] / es[0] < 1.0
+    assert np.max(np.abs(sim.fields["rho"] - 1.0)) < 0.05

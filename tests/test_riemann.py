@@ -1,0 +1,42 @@
+import math
+
+import numpy as np
+
+from sphles.physics.riemann import hllc_star, interface_pressure, kt_momentum_flux
+
+
+def test_hllc_equal_states():
+    for rho, v, p in [(1.0, 0.0, 6.25), (1.2, 0.3, 2.0), (0.8, -2.0, 10.0)]:
+        ps, ss = hllc_star(rho, v, p, rho, v, p, 5.0)
+        assert abs(ps - p) <= 1e-14 * p
+        assert abs(ss - v) <= 1e-14 * max(1.0, abs(v))
+    ps, ss = hllc_star(1.0, 0.0, 6.25, 1.0, 0.0, 6.25, 5.0)
+    assert ps == 6.25 and ss == 0.0
+
+
+def test_hllc_weak_symmetric_collision_is_linear_acoustics():
+    """Two streams colliding at +-u: linear acoustics gives p* = p + rho c u, S* = 0;
+    HLLC's error is second order in u/c (p* = p + rho (c + 2u) u)."""
+    rho, p, c = 1.0, 6.25, 5.0
+    for u in (1e-2, 1e-3, 1e-4):
+        ps, ss = hllc_star(rho, u, p, rho, -u, p, c)
+        assert abs(ss) < 1e-15
+        assert abs((ps - p) - rho * c * u) <= 3.0 * rho * u * u
+        # and expansion: p* = p - rho c u
+        ps, _ = hllc_star(rho, -u, p, rho, u, p, c)
+        assert abs((ps - p) + rho * c * u) <= 3.0 * rho * u * u
+
+
+def test_kt_equal_states():
+    ps, g = kt_momentum_flux(1.1, 0.2, 7.0, 1.1, 0.2, 7.0, 5.0)
+    assert abs(ps - 7.0) < 1e-14 * 7.0
+
+
+def test_interface_pressure_never_nan_or_negative():
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        rl, rr = rng.random(2) * 2
+        vl, vr = rng.normal(size=2) * 20
+        pl, pr = rng.normal(size=2) * 5
+        ps = interface_pressure(rl, vl, pl, rr, vr, pr, rl, vl, abs(pl), rr, vr, abs(pr), 1.0)
+        assert math.isfinite(ps) and ps >= 0.0

@@ -63,8 +63,7 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "name": Option(str, "taylor_green", "initial condition", choices=CASES),
         "n": Option(int, 32, "particles per dimension on the lattice (N = n^3; for the thin "
                     "2-D/1-D cases n along the resolved directions)", lo=4, hi=4096),
-        "velocity": Option(float, 1.0, "velocity amplitude V0 of the Taylor-Green vortex, or "
-                           "the uniform velocity added to the flow (see velocity_offset)",
+        "velocity": Option(float, 1.0, "velocity amplitude V0 of the Taylor-Green vortex",
                            lo=0.0),
         "velocity_offset": Option(list, [0.0, 0.0, 0.0], "uniform velocity added to every "
                                   "particle (Galilean boost)", check=lambda v: None
@@ -119,9 +118,16 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                 "steps", lo=1, hi=1000000),
     },
     "sfs": {
-        "model": Option(str, "none", "explicit subfilter-stress (eddy-viscosity) model"),
+        "model": Option(str, "none", "explicit subfilter-stress (eddy-viscosity) model: none, "
+                        "sigma, smagorinsky, wale, vreman or a registered name"),
         "filter_width": Option(float, 0.0, "filter width Delta in units of the kernel "
-                               "diameter D_K = 2H (0 switches the model off)", lo=0.0, hi=10.0),
+                               "diameter D_K = 2H (0 switches the model off; the paper uses "
+                               "0, 1/2, 1, 2)", lo=0.0, hi=10.0),
+        "constant": Option(float, -1.0, "model constant (C_sigma, C_s, C_w, c); negative: the "
+                           "model's published default (sigma 1.35, smagorinsky 0.17, wale 0.5, "
+                           "vreman 0.07)"),
+        "plugin": Option(str, "", "Python module imported before the run to register your own "
+                         "models (see sphles.sfs)"),
     },
     "run": {
         "t_end": Option(float, 20.0, "end time", lo=0.0, lo_open=True),
@@ -250,7 +256,12 @@ def _cross_checks(cfg: Config):
         if not 0.0 <= t <= cfg.run.t_end:
             raise ConfigError(f"run.snapshot_times = {cfg.run.snapshot_times!r}: every time "
                               f"must lie in [0, run.t_end = {cfg.run.t_end:g}]")
-    from .sfs import model_names
+    from .sfs import load_plugin, model_names
+    if cfg.sfs.plugin:
+        try:
+            load_plugin(cfg.sfs.plugin)
+        except ImportError as e:
+            raise ConfigError(f"sfs.plugin = {cfg.sfs.plugin!r}: cannot import ({e})") from None
     if cfg.sfs.model not in model_names():
         raise ConfigError(f"sfs.model = {cfg.sfs.model!r}: expected one of "
                           + ", ".join(repr(m) for m in model_names()))

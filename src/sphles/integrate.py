@@ -22,6 +22,7 @@ from .kernels import kernel_id
 from .physics.flux import RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
 from .physics.viscosity import VISCOSITY_AVERAGES
+from .sfs import get_model
 from .state import DTYPES, ParticleState
 
 
@@ -54,6 +55,9 @@ class Simulation:
         self.s_p = self.s_v
         self.riemann = RIEMANN_IDS[cfg.scheme.riemann]
         self.visc_mode = VISCOSITY_AVERAGES[cfg.scheme.viscosity_average]
+        self.sfs_model = get_model(cfg.sfs.model)
+        self.sfs_constant = (cfg.sfs.constant if cfg.sfs.constant >= 0 or self.sfs_model is None
+                             else self.sfs_model.constant)
         self.t = 0.0
         self.step_count = 0
         self.last_dt = 0.0
@@ -149,7 +153,14 @@ class Simulation:
 
     def _eddy_viscosity(self):
         """eta_SFS per particle from the configured model (zero without a model)."""
-        self.fields["eta_sfs"][:] = 0.0
+        f = self.fields
+        if self.sfs_model is None or self.cfg.sfs.filter_width == 0.0:
+            f["eta_sfs"][:] = 0.0
+            return
+        t0 = time.perf_counter()
+        cpu.eddy_viscosities(f["J"], f["rho"], self.state.H, self.cfg.sfs.filter_width,
+                             self.sfs_constant, self.sfs_model.function, f["eta_sfs"])
+        self._acc_time("sfs", time.perf_counter() - t0)
 
     def timestep(self):
         """dt = C min_i dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i/(eta + eta_SFS)."""

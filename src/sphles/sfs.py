@@ -1,11 +1,102 @@
-"""Explicit subfilter-stress (eddy-viscosity) models: the registry.
+"""Explicit subfilter-stress (eddy-viscosity) models: the public registry.
 
-A model maps (velocity gradient J, density rho, filter width Delta) to the eddy viscosity
-eta_SFS of one particle.  ``none`` is always available.
+A model is one small plain-Python function ``model(J, rho, delta, C) -> eta_SFS``:
+
+- ``J``: the particle's limited velocity gradient, a row-major 9-tuple, J[3a+b] = dv_a/dx_b;
+- ``rho``: its density; ``delta``: the filter width Delta = f D_K = 2 f H;
+- ``C``: the model constant (``[sfs] constant``, or the default given at registration).
+
+It must use only scalars, tuples and ``math`` so numba can compile it for every backend.
+Adding a model takes a few lines::
+
+    import math
+    from sphles.sfs import register_model
+
+    @register_model("strain_cubed", constant=0.1)
+    def strain_cubed(J, rho, delta, C):
+        s = J[0] * J[0] + J[4] * J[4] + J[8] * J[8]
+        return rho * (C * delta) ** 2 * math.sqrt(s)
+
+then ``--set sfs.model=strain_cubed --set sfs.filter_width=1`` (the registration must run
+before the configuration is loaded, e.g. in your own script, or from a module named in
+``[sfs] plugin``).
 """
-_MODELS = {"none": None}
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .jit import physics
+from .physics import sfs as _phys
+
+
+@dataclass(frozen=True)
+class SFSModel:
+    name: str
+    function: Callable          # compiled (numba dispatcher)
+    constant: float             # published default constant
+    reference: str
+
+
+_MODELS: dict[str, SFSModel | None] = {"none": None}
+
+
+def register_model(name: str, constant: float, reference: str = "", *, replace=False):
+    """Decorator registering ``fn(J, rho, delta, C) -> eta_SFS`` under ``name``."""
+    def wrap(fn):
+        if name in _MODELS and not replace:
+            raise ValueError(f"SFS model {name!r} is already registered")
+        compiled = fn if hasattr(fn, "py_func") else physics(fn)
+        _MODELS[name] = SFSModel(name, compiled, float(constant), reference or (fn.__doc__ or ""))
+        return compiled
+    return wrap
 
 
 def model_names():
     """Names accepted by ``[sfs] model``."""
     return tuple(_MODELS)
+
+
+def get_model(name: str) -> SFSModel | None:
+    """The registered model (None for 'none'); KeyError naming the choices otherwise."""
+    if name not in _MODELS:
+        raise KeyError(f"unknown SFS model {name!r}; registered: {', '.join(_MODELS)}")
+    return _MODELS[name]
+
+
+def load_plugin(module: str):
+    """Import a module that registers models (``[sfs] plugin``)."""
+    importlib.import_module(module)
+
+
+def sigma_operator(J) -> float:
+    """D_sigma = s3 (s1 - s2)(s2 - s3)/s1^2 of a 3x3 velocity gradient (numpy array-like),
+    s1 >= s2 >= s3 its singular values, s3 = |det J|/(s1 s2) (Nicoud et al. 2011, eq. 10).
+    Finite for every finite input; 0 for J = 0."""
+    J = np.asarray(J, dtype=np.float64)
+    if J.shape != (3, 3):
+        raise ValueError(f"sigma_operator expects a 3x3 gradient, got shape {J.shape}")
+    return float(_phys.sigma_operator_jit(tuple(J.ravel())))
+
+
+def eddy_viscosity(name: str, J, rho: float, delta: float, C: float | None = None) -> float:
+    """eta_SFS of one particle for a 3x3 gradient ``J`` (numpy), for checks and notebooks."""
+    m = get_model(name)
+    if m is None:
+        return 0.0
+    J = np.asarray(J, dtype=np.float64)
+    return float(m.function(tuple(J.ravel()), float(rho), float(delta),
+                            m.constant if C is None else float(C)))
+
+
+register_model("sigma", 1.35, "Nicoud, Toda, Cabrit, Bose & Lee 2011, Phys. Fluids 23, 085106"
+               )(_phys.sigma_viscosity)
+register_model("smagorinsky", 0.17, "Smagorinsky 1963; C_s = 0.17 (Lilly 1967)"
+               )(_phys.smagorinsky_viscosity)
+register_model("wale", 0.5, "Nicoud & Ducros 1999, Flow Turb. Combust. 62, 183"
+               )(_phys.wale_viscosity)
+register_model("vreman", 0.07, "Vreman 2004, Phys. Fluids 16, 3670; c = 2.5 C_s^2"
+               )(_phys.vreman_viscosity)

@@ -260,3 +260,12 @@ def face_areas(x, box, offsets, nbr, H, vol, B, kid, out):
             out[k, 0] = ax
             out[k, 1] = ay
             out[k, 2] = az
+
+
+@loop
+def eddy_viscosities(J, rho, H, filter_width, C, model, out):
+    """eta_SFS_i = model(J_i, rho_i, Delta_i, C) with Delta_i = filter_width * 2 H_i."""
+    n = J.shape[0]
+    for i in prange(n):
+        out[i] = model((J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6],
+                        J[i, 7], J[i, 8]), rho[i], filter_width * 2.0 * H[i], C)

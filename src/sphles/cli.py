@@ -1,4 +1,4 @@
-"""Command line: ``sphles run | plot | bench``."""
+"""Command line: ``sphles run | analyze | plot | bench``."""
 from __future__ import annotations
 
 import argparse
@@ -30,8 +30,55 @@ def _cmd_plot(args):
     for rd in args.run_dirs:
         if not (Path(rd) / "series.csv").exists():
             raise ConfigError(f"{rd}: no series.csv (not a sphles run directory)")
-    plot_energy(args.run_dirs, out, reference=not args.no_reference)
+    labels = args.labels
+    if labels is not None and len(labels) != len(args.run_dirs):
+        raise ConfigError(f"--labels: {len(labels)} labels for {len(args.run_dirs)} runs")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot_energy(args.run_dirs, out, labels=labels, reference=not args.no_reference)
     print(f"plot: {out}")
+    _plot_analysis(args, out.parent, labels)
+    return 0
+
+
+def _plot_analysis(args, outdir, labels):
+    """Spectra and slice comparisons from the runs' analysis/ (``sphles analyze``)."""
+    from .analysis_plots import default_plot_time, plot_run_slices, plot_run_spectra
+    from .diagnostics.analyze import read_analysis, time_tags
+    analyses = [read_analysis(rd) for rd in args.run_dirs]
+    if not any(analyses):
+        print("plot: no analysis/ in these runs (run `sphles analyze RUN_DIR` for spectra "
+              "and slices)")
+        return
+    times = args.time if args.time else [default_plot_time(analyses)]
+    outdir = Path(args.out_dir) if args.out_dir else outdir
+    outdir.mkdir(parents=True, exist_ok=True)
+    for t, tag in zip(times, time_tags(times)):
+        p = plot_run_spectra(args.run_dirs, outdir / f"spectrum_{tag}.png", t, labels)
+        if p:
+            print(f"plot: {p}")
+        for field in args.slices:
+            p = plot_run_slices(args.run_dirs, outdir / f"{field}_compare_{tag}.png", field,
+                                t, labels)
+            if p:
+                print(f"plot: {p}")
+
+
+def _cmd_analyze(args):
+    from .diagnostics.analyze import AnalyzeOptions, analyze_run
+    rd = Path(args.run_dir)
+    if not rd.is_dir():
+        raise ConfigError(f"{rd}: not a directory")
+    opts = AnalyzeOptions(grid_size=args.grid, grid_method=args.grid_method,
+                          slice_axis=args.slice_axis, slice_position=args.slice_position,
+                          pixels=args.pixels, slices=not args.no_slices,
+                          xdmf=not args.no_xdmf, times=args.time, kernel=args.kernel,
+                          eta=args.eta)
+    try:
+        res = analyze_run(rd, opts)
+    except FileNotFoundError as e:
+        raise ConfigError(str(e)) from None
+    total = sum(r.seconds for r in res)
+    print(f"analyze: {len(res)} snapshots in {total:.1f} s; output {rd / 'analysis'}")
     return 0
 
 
@@ -52,10 +99,41 @@ def build_parser():
     r.add_argument("--help-config", action="store_true",
                    help="print every configuration option and exit")
     r.set_defaults(func=_cmd_run)
-    pl = sub.add_parser("plot", help="plot e_v(t), eps_t(t) of one or more runs")
+    an = sub.add_parser("analyze", help="spectra, implicit SFS, R-index, slices and XDMF "
+                        "of a run's snapshots (into RUN_DIR/analysis/)")
+    an.add_argument("run_dir")
+    an.add_argument("--grid", type=int, default=None, metavar="N_G",
+                    help="spectrum grid cells per dimension (default N^(1/3))")
+    an.add_argument("--grid-method", choices=("nearest", "kernel"), default="nearest",
+                    help="particles to grid: nearest particle (default) or kernel "
+                    "interpolation")
+    an.add_argument("--time", type=float, nargs="+", metavar="T",
+                    help="analyse only the snapshots at these times")
+    an.add_argument("--slice-axis", choices=("x", "y", "z"), default="x",
+                    help="normal of the slice plane (default x)")
+    an.add_argument("--slice-position", type=float, default=None,
+                    help="position of the slice plane (default: box centre, x = pi)")
+    an.add_argument("--pixels", type=int, default=256, help="slice pixels per side")
+    an.add_argument("--no-slices", action="store_true", help="skip the slice images")
+    an.add_argument("--no-xdmf", action="store_true", help="do not write XDMF files")
+    an.add_argument("--kernel", default=None, help="kernel for tau_imp (default: the run's)")
+    an.add_argument("--eta", type=float, default=None,
+                    help="dynamic viscosity for eta* (default: the run's)")
+    an.set_defaults(func=_cmd_analyze)
+    pl = sub.add_parser("plot", help="plot e_v(t), eps_t(t) of one or more runs, and their "
+                        "spectra and slices if analysed")
     pl.add_argument("run_dirs", nargs="+")
     pl.add_argument("--output", "-o", help="PNG path (default RUN_DIR/energy.png)")
     pl.add_argument("--no-reference", action="store_true", help="omit the DNS curves")
+    pl.add_argument("--labels", nargs="+", help="legend labels, one per run")
+    pl.add_argument("--time", type=float, nargs="+", metavar="T",
+                    help="times of the spectrum/slice figures (default 14, else the latest "
+                    "analysed)")
+    pl.add_argument("--slices", nargs="*", default=["R"], metavar="FIELD",
+                    help="slice fields to compare side by side (default R; e.g. eta_star "
+                    "speed tracer_id)")
+    pl.add_argument("--out-dir", help="directory of the spectrum and slice figures "
+                    "(default: that of --output)")
     pl.set_defaults(func=_cmd_plot)
     b = sub.add_parser("bench", help="time full steps of the Taylor-Green vortex")
     b.add_argument("--n", type=int, nargs="+", default=[32])

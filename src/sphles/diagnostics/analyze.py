@@ -1,0 +1,268 @@
+"""``sphles analyze RUN_DIR``: the paper's diagnostics for every snapshot of a run.
+
+For each ``RUN_DIR/snapshot_NNNN.h5`` (time t, tag ``tXX`` = t with two decimals, more if
+two snapshots would share a tag) it writes into ``RUN_DIR/analysis/``:
+
+- ``spectrum_tXX.csv``: columns ``k, E``, integer shells, sum E dk = e_v (``spectrum.py``);
+- ``analysis.h5``, group ``snapshot_NNNN`` (replaced when re-analysed, other groups kept):
+  attributes Time, Step, tag, e_v, e_grid, mapping_ratio, grid_size, grid_method, H_mean,
+  D_K, k_kern, eta, kernel, slice_axis, slice_position; datasets ParticleIDs, ImplicitSFS
+  (N, 6: xx xy xz yy yz zz), ImplicitSFSNorm, RIndex (ID order, as the snapshot),
+  ``spectrum/k``, ``spectrum/E`` and ``slices/<field>`` (the slice images, with attributes
+  extent and axes);
+- slice images ``<field>_tXX.png`` of R, eta_star (when the run has an SFS model and
+  eta > 0), speed, tracer_id and tracer_<axis>0 (initial position along the second in-plane
+  axis; z for the plane x = pi), each with a colour bar;
+
+and ``RUN_DIR/snapshot_NNNN.xmf`` and ``RUN_DIR/snapshots.xmf`` for ParaView (``io/xdmf.py``).
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..io.atomic import atomic_path
+from ..io.snapshots import read_snapshot
+from ..kernels import kernel_id
+from .implicit_sfs import implicit_sfs, tau_norm_and_r
+from .slices import AXES, initial_positions, plane_axes, slice_map
+from .spectrum import energy_spectrum, kernel_wavenumber, write_spectrum_csv
+
+ANALYSIS_FILE = "analysis.h5"
+
+
+@dataclass
+class AnalyzeOptions:
+    grid_size: int | None = None          # N_g (default N^(1/3))
+    grid_method: str = "nearest"           # or "kernel"
+    slice_axis: str = "x"
+    slice_position: float | None = None    # default: box centre (x = pi)
+    pixels: int = 256
+    slices: bool = True
+    xdmf: bool = True
+    times: list | None = None              # analyse only snapshots at these times
+    kernel: str | None = None              # default: the run's config
+    eta: float | None = None               # default: the run's config
+
+
+@dataclass
+class SnapshotResult:
+    path: Path
+    time: float
+    tag: str
+    files: list = field(default_factory=list)
+    seconds: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+
+def list_snapshots(run_dir):
+    """Snapshots of a run directory, sorted by name."""
+    return sorted(Path(run_dir).glob("snapshot_[0-9]*.h5"))
+
+
+def snapshot_header(path):
+    with h5py.File(path, "r") as h:
+        a = h["Header"].attrs
+        return float(a.get("Time", 0.0)), int(a.get("Step", -1))
+
+
+def time_tags(times):
+    """Tags 't%.2f' (more decimals if needed) that tell distinct times apart; equal times
+    share a tag."""
+    times = [float(t) for t in times]
+    for dec in range(2, 10):
+        tags = [f"t{t:.{dec}f}" for t in times]
+        if len({(g, t) for g, t in zip(tags, times)}) == len(set(tags)):
+            return tags
+    return [f"t{t!r}" for t in times]
+
+
+def _run_settings(run_dir, opts):
+    """(kernel name, eta, Config or None) from the run's config.toml and the options."""
+    from ..config import load_config
+    cfg = None
+    p = Path(run_dir) / "config.toml"
+    if p.exists():
+        cfg = load_config(p)
+    kernel = opts.kernel or (cfg.scheme.kernel if cfg else "wendland_c4")
+    eta = opts.eta if opts.eta is not None else (cfg.fluid.eta if cfg else None)
+    return kernel, eta, cfg
+
+
+def _initial_state(run_dir, snaps, cfg):
+    """(x0, ids0) of the initial state: the step-0 snapshot if the run has one, else the
+    configured initial condition (None if neither is available)."""
+    for p in snaps:
+        t, step = snapshot_header(p)
+        if step == 0:
+            s = read_snapshot(p)
+            return s["Coordinates"], s["ParticleIDs"]
+    if cfg is not None:
+        try:
+            from ..cases import make_initial_state
+            st = make_initial_state(cfg)
+            return st.x, st.ids
+        except Exception:   # an unknown or changed case: no tracer by initial position
+            return None
+    return None
+
+
+def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_active=False):
+    """Diagnostics of one snapshot; returns (SnapshotResult, attributes and datasets for
+    its analysis.h5 group).  eta* is drawn when eta > 0 and the run has an SFS model
+    (``sfs_active``) or a non-zero EddyViscosity."""
+    from ..analysis_plots import plot_slice
+    t0 = time.perf_counter()
+    timings = {}
+    snap = read_snapshot(path)
+    t_snap, step = snapshot_header(path)
+    timings["read"] = time.perf_counter() - t0
+    res = SnapshotResult(Path(path), t_snap, tag)
+    box = snap["BoxLengths"]
+    x = np.asarray(snap["Coordinates"], dtype=np.float64)
+    v = np.asarray(snap["Velocities"], dtype=np.float64)
+    m = np.asarray(snap["Masses"], dtype=np.float64)
+    H = np.asarray(snap["SmoothingLength"], dtype=np.float64)
+    rho = np.asarray(snap["Density"], dtype=np.float64)
+    ids = np.asarray(snap["ParticleIDs"])
+
+    t1 = time.perf_counter()
+    sp = energy_spectrum(snap, opts.grid_size, opts.grid_method, kid)
+    csv = outdir / f"spectrum_{tag}.csv"
+    write_spectrum_csv(csv, sp["k"], sp["E"])
+    res.files.append(csv)
+    timings["spectrum"] = time.perf_counter() - t1
+
+    t1 = time.perf_counter()
+    tau = implicit_sfs(x, v, m, H, box, kid)
+    tn, R = tau_norm_and_r(tau, rho, v)
+    timings["implicit_sfs"] = time.perf_counter() - t1
+
+    H_mean = float(np.mean(H))
+    attrs = {"Time": t_snap, "Step": step, "tag": tag, "e_v": sp["e_v"],
+             "e_grid": sp["e_grid"], "mapping_ratio": sp["mapping_ratio"],
+             "grid_size": sp["ng"], "grid_method": sp["method"], "H_mean": H_mean,
+             "D_K": 2.0 * H_mean, "k_kern": kernel_wavenumber(H), "kernel": kernel,
+             "eta": float(eta) if eta is not None else np.nan}
+    data = {"ParticleIDs": ids, "ImplicitSFS": tau, "ImplicitSFSNorm": tn, "RIndex": R,
+            "spectrum/k": sp["k"], "spectrum/E": sp["E"]}
+    slices = {}
+    if opts.slices:
+        t1 = time.perf_counter()
+        a, u, w = plane_axes(opts.slice_axis)
+        pos = 0.5 * box[a] if opts.slice_position is None else float(opts.slice_position)
+        idx, extent = slice_map(x, box, a, pos, opts.pixels)
+        attrs["slice_axis"] = AXES[a]
+        attrs["slice_position"] = pos
+        slices["R"] = R[idx]
+        if "EddyViscosity" in snap and eta and eta > 0 and (
+                sfs_active or np.any(snap["EddyViscosity"] > 0)):
+            slices["eta_star"] = np.asarray(snap["EddyViscosity"], float)[idx] / eta
+        slices["speed"] = np.sqrt(np.einsum("ij,ij->i", v, v))[idx]
+        slices["tracer_id"] = ids[idx].astype(np.float64)
+        if x0ids is not None:
+            x0 = initial_positions(ids, *x0ids)
+            slices[f"tracer_{AXES[w]}0"] = x0[:, w][idx]
+        labels = (AXES[u], AXES[w])
+        where = f"{AXES[a]} = {pos:.4g}"
+        for name, img in slices.items():
+            png = outdir / f"{name}_{tag}.png"
+            plot_slice(img, extent, png, name, title=f"{name}   t = {t_snap:g},  {where}",
+                       kernel_radius=H_mean, axes_labels=labels)
+            res.files.append(png)
+            data[f"slices/{name}"] = img
+        attrs["slice_extent"] = np.asarray(extent, dtype=np.float64)
+        attrs["slice_axes"] = "".join(labels)
+        timings["slices"] = time.perf_counter() - t1
+    res.timings = timings
+    res.seconds = time.perf_counter() - t0
+    return res, attrs, data
+
+
+def _write_groups(path, groups):
+    """Add/replace groups in analysis.h5 atomically (existing other groups are kept)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if path.exists():
+            shutil.copyfile(path, tmp)
+        with h5py.File(tmp, "a") as h:
+            for name, (attrs, data) in groups.items():
+                if name in h:
+                    del h[name]
+                g = h.create_group(name)
+                for k, val in attrs.items():
+                    g.attrs[k] = val
+                for k, val in data.items():
+                    g.create_dataset(k, data=val)
+    return path
+
+
+def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
+    """Analyse the snapshots of ``run_dir`` (see the module docstring); returns the list of
+    :class:`SnapshotResult`."""
+    opts = opts or AnalyzeOptions()
+    run_dir = Path(run_dir)
+    snaps = list_snapshots(run_dir)
+    if not snaps:
+        raise FileNotFoundError(f"{run_dir}: no snapshot_NNNN.h5 files")
+    kernel, eta, cfg = _run_settings(run_dir, opts)
+    kid = kernel_id(kernel)
+    headers = [snapshot_header(p) for p in snaps]
+    tags = time_tags([t for t, _ in headers])
+    sel = list(range(len(snaps)))
+    if opts.times:
+        sel = [i for i in sel if any(abs(headers[i][0] - float(t)) <= 1e-6 * max(1.0, abs(t))
+                                     for t in opts.times)]
+        if not sel:
+            raise FileNotFoundError(f"{run_dir}: no snapshot at t = {opts.times}")
+    # one analysis per distinct (time, step): the final snapshot often repeats the last
+    # requested output time
+    seen, todo = set(), []
+    for i in sel:
+        if headers[i] not in seen:
+            seen.add(headers[i])
+            todo.append(i)
+    outdir = run_dir / "analysis"
+    outdir.mkdir(exist_ok=True)
+    x0ids = _initial_state(run_dir, snaps, cfg) if opts.slices else None
+    sfs_active = cfg is not None and cfg.sfs.model != "none" and cfg.sfs.filter_width > 0
+    results, groups = [], {}
+    for i in todo:
+        res, attrs, data = analyze_snapshot(snaps[i], tags[i], outdir, kid, kernel, eta,
+                                            opts, x0ids, sfs_active)
+        groups[snaps[i].stem] = (attrs, data)
+        results.append(res)
+        tm = "  ".join(f"{k} {v:.2f} s" for k, v in res.timings.items())
+        stream.write(f"analyze: {snaps[i].name}  t = {res.time:g}  ({tm}; total "
+                     f"{res.seconds:.2f} s)\n")
+        stream.flush()
+    h5 = _write_groups(outdir / ANALYSIS_FILE, groups)
+    if opts.xdmf:
+        from ..io.xdmf import write_series_xdmf, write_snapshot_xdmf
+        for p in snaps:
+            write_snapshot_xdmf(p, h5)
+        write_series_xdmf(run_dir, snaps, h5)
+    return results
+
+
+def read_analysis(run_dir):
+    """{snapshot stem: {'attrs': {...}, 'spectrum': (k, E), 'slices': {name: image}}} of
+    ``RUN_DIR/analysis/analysis.h5`` (per-particle datasets are not loaded)."""
+    path = Path(run_dir) / "analysis" / ANALYSIS_FILE
+    out = {}
+    if not path.exists():
+        return out
+    with h5py.File(path, "r") as h:
+        for name in sorted(h):
+            g = h[name]
+            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
+            sl = {k: g["slices"][k][()] for k in g["slices"]} if "slices" in g else {}
+            spec = (g["spectrum/k"][()], g["spectrum/E"][()]) if "spectrum" in g else None
+            out[name] = {"attrs": attrs, "spectrum": spec, "slices": sl}
+    return out

@@ -24,15 +24,28 @@ PANEL_W, PANEL_H = 3.6, 3.4           # inches per panel of a comparison figure
 
 #: Per-field drawing defaults: colour map, colour-bar label, value range policy.
 SLICE_STYLE = {
-    "R": {"cmap": "inferno", "label": r"$R$ (eq. 4.7)", "vmin": 0.0, "vmax": 0.25},
+    "R": {"cmap": "inferno", "label": r"$R$ (eq. 4.7)", "vmin": 0.0, "vmax": 0.25,
+          "title": "R-index"},
     "eta_star": {"cmap": "viridis", "label": r"$\eta^* = \eta_{SFS}/\eta$", "vmin": 0.0,
-                 "vmax": None},
-    "speed": {"cmap": "jet", "label": r"$|\tilde{\mathbf{v}}|$", "vmin": 0.0, "vmax": None},
-    "tracer_id": {"cmap": "turbo", "label": "particle ID", "vmin": None, "vmax": None},
-    "tracer_x0": {"cmap": "twilight", "label": r"initial $x$", "vmin": None, "vmax": None},
-    "tracer_y0": {"cmap": "twilight", "label": r"initial $y$", "vmin": None, "vmax": None},
-    "tracer_z0": {"cmap": "twilight", "label": r"initial $z$", "vmin": None, "vmax": None},
+                 "title": "scaled eddy viscosity"},
+    "speed": {"cmap": "jet", "label": r"$|\mathbf{v}|$", "vmin": 0.0,
+              "title": "velocity magnitude"},
+    "tracer_id": {"cmap": "turbo", "label": "particle ID", "full": True,
+                  "title": "tracer: particle ID"},
+    "tracer_x0": {"cmap": "twilight", "label": r"initial $x$", "full": True,
+                  "title": "tracer: initial x"},
+    "tracer_y0": {"cmap": "twilight", "label": r"initial $y$", "full": True,
+                  "title": "tracer: initial y"},
+    "tracer_z0": {"cmap": "twilight", "label": r"initial $z$", "full": True,
+                  "title": "tracer: initial z"},
 }
+
+
+def field_title(field):
+    """Human-readable name of a slice field."""
+    return SLICE_STYLE.get(field, {}).get("title", field)
+# Ranges: vmin/vmax fixed where given; otherwise the data minimum and the 99.5th
+# percentile (the full data range for the tracers, "full").
 
 
 def panel_size_px(ncols, nrows=1):
@@ -48,7 +61,10 @@ def _range(image, style, vmin, vmax):
     if lo is None:
         lo = float(fin.min()) if fin.size else 0.0
     if hi is None:
-        hi = float(np.percentile(fin, 99.5)) if fin.size else 1.0
+        if not fin.size:
+            hi = 1.0
+        else:
+            hi = float(fin.max() if style.get("full") else np.percentile(fin, 99.5))
     if not hi > lo:
         hi = lo + (abs(lo) if lo != 0 else 1.0)
     return lo, hi
@@ -94,7 +110,7 @@ def plot_slice(image, extent, path, field, title="", vmin=None, vmax=None, cmap=
                            axes_labels)
     fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04, extend=ext)
     ax.set_title(title, fontsize=10)
-    fig.subplots_adjust(left=0.1, right=0.9, bottom=0.11, top=0.92)
+    fig.subplots_adjust(left=0.1, right=0.86, bottom=0.11, top=0.92)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return Path(path)
@@ -242,4 +258,4 @@ def plot_run_slices(run_dirs, path, field, t, labels=None):
     if not panels:
         return None
     return plot_slice_panels(panels, path, field, axes_labels=axes,
-                             suptitle=f"{field} at t = {t:g}, {where}")
+                             suptitle=f"{field_title(field)} at t = {t:g}, {where}")

@@ -83,16 +83,47 @@ def time_tags(times):
     return [f"t{t!r}" for t in times]
 
 
+@dataclass
+class RunSettings:
+    kernel: str
+    eta: float | None
+    sfs_active: bool
+    cfg: object = None          # the validated Config, or None
+
+
 def _run_settings(run_dir, opts):
-    """(kernel name, eta, Config or None) from the run's config.toml and the options."""
-    from ..config import load_config
-    cfg = None
+    """Kernel, eta and whether an SFS model is on, from the run's config.toml (read as
+    plain TOML, so a configuration written by another sphles version still works) and the
+    options; plus the validated Config where it loads (for the initial condition)."""
+    import tomllib
+
+    from ..config import ConfigError, load_config
     p = Path(run_dir) / "config.toml"
+    raw, cfg = {}, None
     if p.exists():
-        cfg = load_config(p)
-    kernel = opts.kernel or (cfg.scheme.kernel if cfg else "wendland_c4")
-    eta = opts.eta if opts.eta is not None else (cfg.fluid.eta if cfg else None)
-    return kernel, eta, cfg
+        with open(p, "rb") as fh:
+            raw = tomllib.load(fh)
+        try:
+            cfg = load_config(p)
+        except ConfigError:
+            cfg = _lenient_config(raw)
+    sec = lambda name: raw.get(name, {}) if isinstance(raw.get(name, {}), dict) else {}  # noqa
+    kernel = opts.kernel or sec("scheme").get("kernel", "wendland_c4")
+    eta = opts.eta if opts.eta is not None else sec("fluid").get("eta", None)
+    sfs = sec("sfs")
+    active = sfs.get("model", "none") != "none" and float(sfs.get("filter_width", 0.0)) > 0
+    return RunSettings(kernel, None if eta is None else float(eta), active, cfg)
+
+
+def _lenient_config(raw):
+    """A Config from the known keys of ``raw`` (unknown keys dropped), or None."""
+    try:
+        from ..config import SCHEMA, from_dict
+        d = {sec: {k: v for k, v in vals.items() if k in SCHEMA[sec]}
+             for sec, vals in raw.items() if sec in SCHEMA and isinstance(vals, dict)}
+        return from_dict(d)
+    except Exception:      # a configuration this version cannot make sense of
+        return None
 
 
 def _initial_state(run_dir, snaps, cfg):
@@ -117,7 +148,7 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
     """Diagnostics of one snapshot; returns (SnapshotResult, attributes and datasets for
     its analysis.h5 group).  eta* is drawn when eta > 0 and the run has an SFS model
     (``sfs_active``) or a non-zero EddyViscosity."""
-    from ..analysis_plots import plot_slice
+    from ..analysis_plots import field_title, plot_slice
     t0 = time.perf_counter()
     timings = {}
     snap = read_snapshot(path)
@@ -173,7 +204,8 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
         where = f"{AXES[a]} = {pos:.4g}"
         for name, img in slices.items():
             png = outdir / f"{name}_{tag}.png"
-            plot_slice(img, extent, png, name, title=f"{name}   t = {t_snap:g},  {where}",
+            plot_slice(img, extent, png, name,
+                       title=f"{field_title(name)},  t = {t_snap:g},  {where}",
                        kernel_radius=H_mean, axes_labels=labels)
             res.files.append(png)
             data[f"slices/{name}"] = img
@@ -211,7 +243,8 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
     snaps = list_snapshots(run_dir)
     if not snaps:
         raise FileNotFoundError(f"{run_dir}: no snapshot_NNNN.h5 files")
-    kernel, eta, cfg = _run_settings(run_dir, opts)
+    rs = _run_settings(run_dir, opts)
+    kernel, eta, cfg = rs.kernel, rs.eta, rs.cfg
     kid = kernel_id(kernel)
     headers = [snapshot_header(p) for p in snaps]
     tags = time_tags([t for t, _ in headers])
@@ -231,11 +264,10 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
     outdir = run_dir / "analysis"
     outdir.mkdir(exist_ok=True)
     x0ids = _initial_state(run_dir, snaps, cfg) if opts.slices else None
-    sfs_active = cfg is not None and cfg.sfs.model != "none" and cfg.sfs.filter_width > 0
     results, groups = [], {}
     for i in todo:
         res, attrs, data = analyze_snapshot(snaps[i], tags[i], outdir, kid, kernel, eta,
-                                            opts, x0ids, sfs_active)
+                                            opts, x0ids, rs.sfs_active)
         groups[snaps[i].stem] = (attrs, data)
         results.append(res)
         tm = "  ".join(f"{k} {v:.2f} s" for k, v in res.timings.items())

@@ -112,10 +112,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                     choices=("arithmetic", "harmonic")),
         "viscous_limiter": Option(bool, True, "drop the part of a viscous pair force that "
                                   "would increase the pair's relative velocity"),
-        "neighbour_skin": Option(float, 0.1, "relative margin of the neighbour search radius "
-                                 "over H", lo=0.01, hi=1.0),
-        "sort_interval": Option(int, 1, "re-sort particles into cell order every this many "
-                                "steps", lo=1, hi=1000000),
+        "neighbour_skin": Option(float, 0.2, "relative margin of the neighbour-list radius "
+                                 "over H: the list (and the particles' cell order) is rebuilt "
+                                 "when motion or growth of H uses up the margin", lo=0.01,
+                                 hi=1.0),
     },
     "sfs": {
         "model": Option(str, "none", "explicit subfilter-stress (eddy-viscosity) model: none, "

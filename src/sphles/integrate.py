@@ -62,7 +62,8 @@ class Simulation:
         self.step_count = 0
         self.last_dt = 0.0
         self.pair_count = 0
-        self._since_sort = 0
+        self.neighbours = None
+        self.list_builds = 0
         N = self.state.n
         dt = self.dtype
         self.fields = {
@@ -73,61 +74,88 @@ class Simulation:
             "vsig": np.zeros(N, dt),
         }
         self.force = np.zeros((N, 3), dt)
+        self._fbuf = np.zeros((cpu.FORCE_CHUNKS, N, 3), dt)
+        self._vbuf = np.zeros((cpu.FORCE_CHUNKS, N), dt)
         self.acc = np.zeros((N, 3), dt)
         if not np.all(self.state.H > 0):
             # Lattice guess: N_ngb particles of volume V_box/N in the sphere of radius H.
             vol = np.prod(self.box) / N
             self.state.H[:] = (3.0 * self.n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
         self.timings = {}
-        self._sort()
+        self._update_neighbours(force=True)
         self.evaluate(self.state.v)
         self.dt = self.timestep()
 
     # ----------------------------------------------------------------------------------
-    def _sort(self):
+    def _sort(self, hmax):
         """Re-sort particles into cell order (neighbours close in memory)."""
         st = self.state
-        Hs = st.H * (1.0 + self.cfg.scheme.neighbour_skin)
-        ncell, _ = nb.cell_layout(self.box, float(Hs.max()))
+        ncell, _ = nb.cell_layout(self.box, hmax)
         cid = nb.cell_indices(st.x, self.box.astype(st.x.dtype), ncell)
         order, _ = nb.counting_sort(cid, int(np.prod(ncell)))
         st.permute(order)
         self.acc = np.ascontiguousarray(self.acc[order])
-        self._since_sort = 0
 
-    def _neighbour_list(self, Hs):
+    def _build_neighbours(self, R):
+        """Neighbour list with search radii R (r_ij < max(R_i, R_j)) at the current positions."""
         st = self.state
-        hmax = float(Hs.max())
+        hmax = float(R.max())
         if 2.0 * hmax >= self.box.min():
             raise SimulationError(
                 f"kernel search radius {hmax:.4g} exceeds half the smallest box length "
                 f"{self.box.min():.4g}: use more particles, more layers or a smaller n_ngb")
+        t0 = time.perf_counter()
         ncell, reach = nb.cell_layout(self.box, hmax)
         boxd = self.box.astype(st.x.dtype)
         cid = nb.cell_indices(st.x, boxd, ncell)
         order, cell_start = nb.counting_sort(cid, int(np.prod(ncell)))
-        return nb.build_neighbour_list(st.x, Hs, boxd, ncell, reach, cell_start, order)
+        self.neighbours = nb.build_neighbour_list(st.x, R, boxd, ncell, reach, cell_start, order)
+        self._R = R
+        self._x_built = st.x.copy()
+        self._cap = R.copy()
+        self.list_builds += 1
+        self._acc_time("neighbours", time.perf_counter() - t0)
+
+    def _update_neighbours(self, force=False):
+        """Keep the neighbour list while it provably contains every pair that can interact
+        (a Verlet list with skin), otherwise re-sort the particles and rebuild it.
+
+        A pair with r < max(H_i, H_j) now was within max(R_i, R_j) at the build if
+        H_i + 2 d_max <= R_i for all i, d_max being the largest displacement since the
+        build; the H solve is capped at R_i - 2 d_max.
+        """
+        st = self.state
+        if not force and self.neighbours is not None:
+            d = st.x - self._x_built
+            d -= self.box * np.round(d / self.box)
+            dmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+            cap = self._R - 2.0 * dmax
+            if np.all(st.H * 1.02 < cap):
+                self._cap = cap.astype(st.H.dtype)
+                return
+        R = (st.H * (1.0 + self.cfg.scheme.neighbour_skin)).astype(st.H.dtype)
+        self._sort(float(R.max()))
+        self._build_neighbours(st.H * (1.0 + self.cfg.scheme.neighbour_skin))
 
     def evaluate(self, v_eval):
         """Recompute H, densities, gradients and accelerations at the current positions with
         the velocity ``v_eval`` (the predicted velocity during a step)."""
         st, f = self.state, self.fields
         boxd = self.box.astype(st.x.dtype)
-        Hs = (st.H * (1.0 + self.cfg.scheme.neighbour_skin)).astype(st.H.dtype)
         for _ in range(8):
-            t0 = time.perf_counter()
-            offsets, nbr = self._neighbour_list(Hs)
+            offsets, nbr = self.neighbours
             t1 = time.perf_counter()
-            bad = cpu.solve_smoothing_lengths(st.x, boxd, offsets, nbr, st.H, Hs, f["n"],
-                                              self.kid, self.n_ngb, self.h_tol, 50)
-            self._acc_time("neighbours", t1 - t0)
+            bad = cpu.solve_smoothing_lengths(st.x, boxd, offsets, nbr, st.H, self._cap,
+                                              f["n"], self.kid, self.n_ngb, self.h_tol, 50)
             self._acc_time("smoothing_length", time.perf_counter() - t1)
             if bad == 0:
                 break
-            Hs = (np.maximum(Hs, st.H) * 1.25).astype(st.H.dtype)
+            # H must grow beyond the list's reach: rebuild (same particle order) larger.
+            self._build_neighbours((np.maximum(self._R, st.H) * 1.25).astype(st.H.dtype))
         else:
             raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
                                   f"length solve did not converge for {bad} particles")
+        offsets, nbr = self.neighbours
         f["rho"][:] = st.m * f["n"]
         f["vol"][:] = 1.0 / f["n"]
         t0 = time.perf_counter()
@@ -142,11 +170,10 @@ class Simulation:
                    f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
                    fl.rho_ref, fl.p_ref, fl.c_s, fl.eta, self.visc_mode,
                    self.cfg.scheme.viscous_limiter, self.psi1, self.psi2, self.riemann,
-                   self.force, f["vsig"])
+                   self._fbuf, self._vbuf, self.force, f["vsig"])
         self._acc_time("forces", time.perf_counter() - t1)
         self.acc = self.force / st.m[:, None]
         self.pair_count = int(offsets[-1])
-        self.neighbours = (offsets, nbr)
 
     def _acc_time(self, name, dt):
         self.timings[name] = self.timings.get(name, 0.0) + dt
@@ -185,9 +212,7 @@ class Simulation:
         np.mod(st.x, self.box.astype(st.x.dtype), out=st.x)
         # np.mod can return box itself for tiny negative inputs: fold back into [0, box).
         st.x[st.x >= self.box.astype(st.x.dtype)] = 0.0
-        self._since_sort += 1
-        if self._since_sort >= self.cfg.scheme.sort_interval:
-            self._sort()
+        self._update_neighbours()
         v_pred = st.v + self.acc * half
         self.evaluate(v_pred)
         st.v += self.acc * half

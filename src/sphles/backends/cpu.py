@@ -1,9 +1,10 @@
 """Numba CPU backend: parallel gather loops (prange over particles) over the physics functions.
 
-Each particle loops over its own neighbours and writes only its own outputs, so there are no
-atomics and results do not depend on the thread count.  Pair fluxes are evaluated with the
-operands ordered by particle index (a < b) and negated for the other side, which makes the
-pair momentum exchange antisymmetric bit for bit.
+Per-particle passes (H solve, gradients) gather: each particle loops over its own
+neighbours and writes only its own outputs.  The force pass evaluates each pair once, for
+the lower index, and scatters +F / -F into per-chunk buffers (see ``forces``).  No atomics;
+results do not depend on the thread count.  Pair fluxes are evaluated with the operands
+ordered by particle index, so the pair momentum exchange is antisymmetric bit for bit.
 """
 import math
 
@@ -150,62 +151,88 @@ def gradients(x, box, offsets, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
         J_out[i, 6] = b * g0; J_out[i, 7] = b * g1; J_out[i, 8] = b * g2
 
 
+#: Fixed number of particle chunks of the force pass.  Each chunk accumulates into its own
+#: buffer and the buffers are summed in chunk order, so forces are bit-for-bit the same for
+#: any thread count (and any threading layer's scheduling).
+FORCE_CHUNKS = 8
+
+
 @loop
 def forces(x, box, offsets, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
            rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann,
-           force_out, vsig_out):
+           fbuf, vbuf, force_out, vsig_out):
     """Total MFM force on every particle (paper eq. 4.2) and its largest signal velocity.
 
-    Pairs with r < max(H_i, H_j) interact.  The flux of the pair (a, b), a < b, is computed
-    once per side with the same operand order, so force_i gets exactly -force_j's term.
+    Each pair with r < max(H_i, H_j) is evaluated once, by its lower index i < j, and its
+    flux added to i and subtracted from j (exact antisymmetry, half the work of a gather).
+    fbuf (FORCE_CHUNKS, N, 3) and vbuf (FORCE_CHUNKS, N) are scratch buffers.
     """
     n = x.shape[0]
+    T = fbuf.shape[0]
+    for c in prange(T):
+        for i in range(n):
+            fbuf[c, i, 0] = 0.0
+            fbuf[c, i, 1] = 0.0
+            fbuf[c, i, 2] = 0.0
+            vbuf[c, i] = 2.0 * c_s
+        for i in range(c * n // T, (c + 1) * n // T):
+            hi = H[i]
+            Pa = (vol[i], hi, rho[i], barotropic_pressure(rho[i], rho_ref, p_ref, c_s),
+                  v[i, 0], v[i, 1], v[i, 2])
+            Ba = (B[i, 0], B[i, 1], B[i, 2], B[i, 3], B[i, 4], B[i, 5])
+            gra = (grho[i, 0], grho[i, 1], grho[i, 2])
+            gpa = (gp[i, 0], gp[i, 1], gp[i, 2])
+            Ja = (J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6], J[i, 7],
+                  J[i, 8])
+            fx = fy = fz = 0.0
+            vs = 2.0 * c_s
+            for k in range(offsets[i], offsets[i + 1]):
+                j = np.int64(nbr[k])
+                if j <= i:
+                    continue
+                dx = minimum_image(x[j, 0] - x[i, 0], box[0])
+                dy = minimum_image(x[j, 1] - x[i, 1], box[1])
+                dz = minimum_image(x[j, 2] - x[i, 2], box[2])
+                r2 = dx * dx + dy * dy + dz * dz
+                hm = max(hi, H[j])
+                if r2 >= hm * hm:
+                    continue
+                r = math.sqrt(r2)
+                Fx, Fy, Fz = mfm_pair_force(
+                    dx, dy, dz, r, kid, Pa, Ba, gra, gpa, Ja, eta_sfs[i],
+                    (vol[j], H[j], rho[j], barotropic_pressure(rho[j], rho_ref, p_ref, c_s),
+                     v[j, 0], v[j, 1], v[j, 2]),
+                    (B[j, 0], B[j, 1], B[j, 2], B[j, 3], B[j, 4], B[j, 5]),
+                    (grho[j, 0], grho[j, 1], grho[j, 2]), (gp[j, 0], gp[j, 1], gp[j, 2]),
+                    (J[j, 0], J[j, 1], J[j, 2], J[j, 3], J[j, 4], J[j, 5], J[j, 6], J[j, 7],
+                     J[j, 8]),
+                    eta_sfs[j], c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann)
+                fx += Fx
+                fy += Fy
+                fz += Fz
+                fbuf[c, j, 0] -= Fx
+                fbuf[c, j, 1] -= Fy
+                fbuf[c, j, 2] -= Fz
+                w = signal_velocity(dx, dy, dz, r, v[j, 0] - v[i, 0], v[j, 1] - v[i, 1],
+                                    v[j, 2] - v[i, 2], c_s)
+                vs = max(vs, w)
+                vbuf[c, j] = max(vbuf[c, j], w)
+            fbuf[c, i, 0] += fx
+            fbuf[c, i, 1] += fy
+            fbuf[c, i, 2] += fz
+            vbuf[c, i] = max(vbuf[c, i], vs)
     for i in prange(n):
-        fx = fy = fz = 0.0
-        vs = 2.0 * c_s
-        hi = H[i]
-        for k in range(offsets[i], offsets[i + 1]):
-            j = nbr[k]
-            # int64 throughout: unifying the prange index with int32 would give float64.
-            if i < j:
-                ia = np.int64(i)
-                ib = np.int64(j)
-            else:
-                ia = np.int64(j)
-                ib = np.int64(i)
-            dx = minimum_image(x[ib, 0] - x[ia, 0], box[0])
-            dy = minimum_image(x[ib, 1] - x[ia, 1], box[1])
-            dz = minimum_image(x[ib, 2] - x[ia, 2], box[2])
-            r2 = dx * dx + dy * dy + dz * dz
-            hm = max(hi, H[j])
-            if r2 >= hm * hm:
-                continue
-            r = math.sqrt(r2)
-            Fx, Fy, Fz = mfm_pair_force(
-                dx, dy, dz, r, kid,
-                (vol[ia], H[ia], rho[ia], barotropic_pressure(rho[ia], rho_ref, p_ref, c_s),
-                 v[ia, 0], v[ia, 1], v[ia, 2]),
-                (B[ia, 0], B[ia, 1], B[ia, 2], B[ia, 3], B[ia, 4], B[ia, 5]),
-                (grho[ia, 0], grho[ia, 1], grho[ia, 2]), (gp[ia, 0], gp[ia, 1], gp[ia, 2]),
-                (J[ia, 0], J[ia, 1], J[ia, 2], J[ia, 3], J[ia, 4], J[ia, 5], J[ia, 6], J[ia, 7], J[ia, 8]),
-                eta_sfs[ia],
-                (vol[ib], H[ib], rho[ib], barotropic_pressure(rho[ib], rho_ref, p_ref, c_s),
-                 v[ib, 0], v[ib, 1], v[ib, 2]),
-                (B[ib, 0], B[ib, 1], B[ib, 2], B[ib, 3], B[ib, 4], B[ib, 5]),
-                (grho[ib, 0], grho[ib, 1], grho[ib, 2]), (gp[ib, 0], gp[ib, 1], gp[ib, 2]),
-                (J[ib, 0], J[ib, 1], J[ib, 2], J[ib, 3], J[ib, 4], J[ib, 5], J[ib, 6], J[ib, 7], J[ib, 8]),
-                eta_sfs[ib],
-                c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann)
-            if ia == i:
-                fx += Fx; fy += Fy; fz += Fz
-            else:
-                fx -= Fx; fy -= Fy; fz -= Fz
-            vs = max(vs, signal_velocity(dx, dy, dz, r, v[ib, 0] - v[ia, 0], v[ib, 1] - v[ia, 1],
-                                         v[ib, 2] - v[ia, 2], c_s))
-        force_out[i, 0] = fx
-        force_out[i, 1] = fy
-        force_out[i, 2] = fz
-        vsig_out[i] = vs
+        sx = sy = sz = 0.0
+        vm = 0.0
+        for c in range(T):
+            sx += fbuf[c, i, 0]
+            sy += fbuf[c, i, 1]
+            sz += fbuf[c, i, 2]
+            vm = max(vm, vbuf[c, i])
+        force_out[i, 0] = sx
+        force_out[i, 1] = sy
+        force_out[i, 2] = sz
+        vsig_out[i] = vm
 
 
 @loop

@@ -1,0 +1,105 @@
+"""``sphles bench``: seconds per full step of the Taylor-Green vortex, with per-pass times.
+
+A full step is everything ``Simulation.step`` does: kick, drift, neighbour-list upkeep
+(amortised over the steps between rebuilds), H solve, gradients, eddy viscosity, forces,
+kick and time step.  Reported per case: medians over ``repeats`` blocks of ``steps`` steps.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+import time
+
+import numba
+import numpy as np
+
+
+def machine_description():
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numba": numba.__version__, "numpy": np.__version__}
+
+
+def interacting_pairs(sim):
+    """Ordered pairs (i, j) with r_ij < max(H_i, H_j) in the current list."""
+    from .backends import cpu
+    st, f = sim.state, sim.fields
+    offsets, nbr = sim.neighbours
+    A = np.zeros((len(nbr), 3))
+    cpu.face_areas(st.x, sim.box, offsets, nbr, st.H, f["vol"], f["B"], sim.kid, A)
+    return int(np.count_nonzero(np.any(A != 0, axis=1)))
+
+
+def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=3,
+               extra=()):
+    from .config import load_config
+    from .integrate import Simulation
+    over = [f"case.n={n}", f"scheme.n_ngb={n_ngb}", f"run.precision={precision}",
+            f"run.threads={threads}"] + list(extra)
+    sim = Simulation(load_config(None, over))
+    sim.step()                                   # compile and warm up
+    blocks, passes = [], []
+    for _ in range(repeats):
+        sim.timings.clear()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            sim.step()
+        blocks.append((time.perf_counter() - t0) / steps)
+        passes.append({k: v / steps for k, v in sim.timings.items()})
+    sps = statistics.median(blocks)
+    keys = sorted({k for p in passes for k in p})
+    per_pass = {k: statistics.median(p.get(k, 0.0) for p in passes) for k in keys}
+    pairs = interacting_pairs(sim)
+    N = sim.state.n
+    return {
+        "n": n, "N": N, "n_ngb": n_ngb, "precision": precision,
+        "threads": numba.get_num_threads(),
+        "seconds_per_step": sps,
+        "particle_updates_per_second": N / sps,
+        "interacting_pairs_per_particle": pairs / N,
+        "pair_evaluations_per_second": 2 * pairs / sps,   # gradient pass + force pass
+        "seconds_per_pass": per_pass,
+        "list_entries_per_particle": sim.pair_count / N,
+        "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "bytes_per_particle_peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        * 1024.0 / N,
+        "step_medians_over": f"{repeats} x {steps} steps",
+    }
+
+
+def main(args):
+    results = {"machine": machine_description(), "cases": []}
+    print(f"machine: {results['machine']}")
+    for n in args.n:
+        r = bench_case(n, args.n_ngb, args.precision, args.threads, args.steps, args.repeats)
+        results["cases"].append(r)
+        print(f"\n{n}^3 = {r['N']} particles, N_ngb = {r['n_ngb']:g}, {r['precision']}, "
+              f"{r['threads']} threads")
+        print(f"  seconds per step        {r['seconds_per_step']:.4f}")
+        print(f"  particle updates / s    {r['particle_updates_per_second'] / 1e6:.3f} M")
+        print(f"  pair evaluations / s    {r['pair_evaluations_per_second'] / 1e6:.2f} M "
+              f"({r['interacting_pairs_per_particle']:.1f} interacting pairs per particle, "
+              f"2 pair passes)")
+        for k, v in r["seconds_per_pass"].items():
+            print(f"    {k:18s} {v:.4f} s  ({100 * v / r['seconds_per_step']:.0f} %)")
+        print(f"  peak memory             {r['peak_memory_mb']:.0f} MB")
+    if len(results["cases"]) > 1:
+        a, b = results["cases"][0], results["cases"][-1]
+        ratio = (b["seconds_per_step"] / b["N"]) / (a["seconds_per_step"] / a["N"])
+        print(f"\nper-particle cost {b['n']}^3 / {a['n']}^3: {ratio:.3f}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=2)
+        print(f"json: {args.json}")
+    return 0

@@ -21,6 +21,7 @@ SLICE_SIZE_PX = (560, 460)            # (width, height)
 SPECTRUM_FIGSIZE = (6.4, 4.8)
 SPECTRUM_SIZE_PX = (640, 480)
 PANEL_W, PANEL_H = 3.6, 3.4           # inches per panel of a comparison figure
+CBAR_W = 1.0                          # inches added for the shared colour bar
 
 #: Per-field drawing defaults: colour map, colour-bar label, value range policy.
 SLICE_STYLE = {
@@ -50,7 +51,7 @@ def field_title(field):
 
 def panel_size_px(ncols, nrows=1):
     """Pixel size (width, height) of :func:`plot_slice_panels` output."""
-    return int(round(PANEL_W * ncols * DPI)), int(round(PANEL_H * nrows * DPI))
+    return int(round((PANEL_W * ncols + CBAR_W) * DPI)), int(round(PANEL_H * nrows * DPI))
 
 
 def _range(image, style, vmin, vmax):
@@ -123,7 +124,8 @@ def plot_slice_panels(panels, path, field, vmin=None, vmax=None, cmap=None,
     ``panels``: list of dicts with keys image, extent, title and optionally kernel_radius.
     """
     n = len(panels)
-    fig, axs = plt.subplots(1, n, figsize=(PANEL_W * n, PANEL_H), squeeze=False)
+    width = PANEL_W * n + CBAR_W
+    fig, axs = plt.subplots(1, n, figsize=(width, PANEL_H), squeeze=False)
     style = SLICE_STYLE.get(field, {})
     allv = np.concatenate([np.asarray(p["image"], float).ravel() for p in panels])
     lo, hi = _range(allv, style, vmin, vmax)
@@ -132,8 +134,9 @@ def plot_slice_panels(panels, path, field, vmin=None, vmax=None, cmap=None,
         im, label, _ = _draw(ax, p["image"], p["extent"], field, lo, hi, cmap,
                              p.get("kernel_radius"), axes_labels)
         ax.set_title(p.get("title", ""), fontsize=9)
-    fig.subplots_adjust(left=0.07, right=0.86, bottom=0.13, top=0.86, wspace=0.3)
-    cax = fig.add_axes([0.89, 0.15, 0.018, 0.68])
+    fig.subplots_adjust(left=0.6 / width, right=(PANEL_W * n - 0.1) / width, bottom=0.13,
+                        top=0.86, wspace=0.35)
+    cax = fig.add_axes([(PANEL_W * n + 0.1) / width, 0.15, 0.15 / width, 0.68])
     fig.colorbar(im, cax=cax, label=label, extend=_extend(allv, lo, hi))
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)

@@ -32,6 +32,7 @@ from ..io.snapshots import read_snapshot
 from ..kernels import kernel_id
 from .implicit_sfs import implicit_sfs, tau_norm_and_r
 from .slices import AXES, initial_positions, plane_axes, slice_map
+from .energy import kinetic_energy
 from .spectrum import energy_spectrum, kernel_wavenumber, write_spectrum_csv
 
 ANALYSIS_FILE = "analysis.h5"
@@ -57,6 +58,7 @@ class SnapshotResult:
     time: float
     tag: str
     files: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
     seconds: float = 0.0
     timings: dict = field(default_factory=dict)
 
@@ -164,10 +166,16 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
     ids = np.asarray(snap["ParticleIDs"])
 
     t1 = time.perf_counter()
-    sp = energy_spectrum(snap, opts.grid_size, opts.grid_method, kid)
-    csv = outdir / f"spectrum_{tag}.csv"
-    write_spectrum_csv(csv, sp["k"], sp["E"])
-    res.files.append(csv)
+    cubic = bool(np.allclose(box, box[0], rtol=1e-12))
+    if cubic:
+        sp = energy_spectrum(snap, opts.grid_size, opts.grid_method, kid)
+        csv = outdir / f"spectrum_{tag}.csv"
+        write_spectrum_csv(csv, sp["k"], sp["E"])
+        res.files.append(csv)
+    else:     # thin 2-D / 1-D cases: no 3-D shell spectrum
+        sp = {"k": None, "E": None, "e_v": kinetic_energy(m, v, float(np.prod(box))),
+              "e_grid": np.nan, "mapping_ratio": np.nan, "ng": 0, "method": "none"}
+        res.notes.append(f"no spectrum: the box {box.tolist()} is not cubic")
     timings["spectrum"] = time.perf_counter() - t1
 
     t1 = time.perf_counter()
@@ -181,8 +189,9 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
              "grid_size": sp["ng"], "grid_method": sp["method"], "H_mean": H_mean,
              "D_K": 2.0 * H_mean, "k_kern": kernel_wavenumber(H), "kernel": kernel,
              "eta": float(eta) if eta is not None else np.nan}
-    data = {"ParticleIDs": ids, "ImplicitSFS": tau, "ImplicitSFSNorm": tn, "RIndex": R,
-            "spectrum/k": sp["k"], "spectrum/E": sp["E"]}
+    data = {"ParticleIDs": ids, "ImplicitSFS": tau, "ImplicitSFSNorm": tn, "RIndex": R}
+    if cubic:
+        data["spectrum/k"], data["spectrum/E"] = sp["k"], sp["E"]
     slices = {}
     if opts.slices:
         t1 = time.perf_counter()
@@ -273,6 +282,8 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
         tm = "  ".join(f"{k} {v:.2f} s" for k, v in res.timings.items())
         stream.write(f"analyze: {snaps[i].name}  t = {res.time:g}  ({tm}; total "
                      f"{res.seconds:.2f} s)\n")
+        for note in res.notes:
+            stream.write(f"analyze:   {note}\n")
         stream.flush()
     h5 = _write_groups(outdir / ANALYSIS_FILE, groups)
     if opts.xdmf:

@@ -10,13 +10,22 @@ from .config import ConfigError, load_config, schema_markdown
 
 def _cmd_run(args):
     from .integrate import SimulationError
-    from .runner import run
-    cfg = load_config(args.config, args.set or [])
-    out = Path(args.output or cfg.run.output_dir)
+    from .runner import Interrupted, resume, run
     try:
-        run(cfg, out)
+        if args.resume:
+            if args.config:
+                raise ConfigError("--resume RUN_DIR takes no CONFIG (the run's config.toml "
+                                  "is used; change values with --set)")
+            out = Path(args.resume)
+            resume(out, args.set or [])
+        else:
+            cfg = load_config(args.config, args.set or [])
+            out = Path(args.output or cfg.run.output_dir)
+            run(cfg, out, force=args.force)
     except SimulationError:
         return 3
+    except Interrupted as e:
+        return 128 + e.signum
     if not args.no_plot:
         from .plots import plot_energy
         p = plot_energy([out], out / "energy.png")
@@ -96,6 +105,10 @@ def build_parser():
     r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="override a configuration value (TOML syntax), repeatable")
     r.add_argument("--no-plot", action="store_true", help="do not draw energy.png")
+    r.add_argument("--force", action="store_true",
+                   help="overwrite an output directory that holds a previous run")
+    r.add_argument("--resume", metavar="RUN_DIR",
+                   help="continue RUN_DIR from its checkpoint.h5 (bit for bit)")
     r.add_argument("--help-config", action="store_true",
                    help="print every configuration option and exit")
     r.set_defaults(func=_cmd_run)
@@ -158,6 +171,9 @@ def main(argv=None):
     except ConfigError as e:
         print(f"sphles: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("sphles: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -55,7 +55,13 @@ def _snapshot_list(v):
     return None
 
 
-CASES = ("taylor_green", "taylor_green_2d", "sound_wave", "uniform")
+CASES = ("taylor_green", "taylor_green_2d", "sound_wave", "uniform", "snapshot")
+
+
+def _band(v):
+    if len(v) != 2 or _snapshot_list(v) is not None or not v[0] < v[1]:
+        return "must be a list [low, high] of two finite numbers with low < high"
+    return None
 SFS_MODELS_BUILTIN = ("none", "sigma", "smagorinsky", "wale", "vreman")
 
 SCHEMA: dict[str, dict[str, Option]] = {
@@ -82,6 +88,9 @@ SCHEMA: dict[str, dict[str, Option]] = {
                          "the lattice spacing (uniform in [-jitter/2, jitter/2] per axis)",
                          lo=0.0, hi=1.0),
         "seed": Option(int, 1, "random seed for jitter and random fields", lo=0),
+        "file": Option(str, "", "HDF5 snapshot in the GIZMO/GADGET layout to start from "
+                       "(case.name = \"snapshot\"; needs PartType0/Coordinates, Velocities, "
+                       "Masses; uses SmoothingLength and ParticleIDs if present)"),
     },
     "fluid": {
         "rho_ref": Option(float, 1.0, "reference density rho_ref of the EOS", lo=0.0,
@@ -144,6 +153,15 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                     "step)", lo=0.0),
         "max_steps": Option(int, 0, "stop after this many steps (0: no limit)", lo=0),
         "threads": Option(int, 0, "CPU threads (0: all available)", lo=0),
+        "checkpoint_interval": Option(float, 1800.0, "wall-clock seconds between checkpoints "
+                                      "(0: only at the end and on SIGTERM/SIGINT)", lo=0.0),
+        "density_band": Option(list, [0.5, 2.0], "stop the run if a density leaves "
+                               "[low, high] x rho_ref", check=_band),
+        "pressure_band": Option(list, [], "stop the run if a pressure leaves [low, high] "
+                                "(empty: no check)",
+                                check=lambda v: None if not v else _band(v)),
+        "dt_collapse": Option(float, 1e-6, "stop the run if dt falls below this fraction of "
+                              "the initial dt", lo=0.0, hi=1.0),
     },
 }
 
@@ -252,6 +270,9 @@ def _cross_checks(cfg: Config):
     if not lo <= cfg.scheme.n_ngb <= hi:
         raise ConfigError(f"scheme.n_ngb = {cfg.scheme.n_ngb:g}: expected a number in "
                           f"[{lo}, {hi}] for kernel {cfg.scheme.kernel!r}")
+    if cfg.case.name == "snapshot" and not cfg.case.file:
+        raise ConfigError("case.file = '': case.name = \"snapshot\" needs the path of an HDF5 "
+                          "snapshot")
     for t in cfg.run.snapshot_times:
         if not 0.0 <= t <= cfg.run.t_end:
             raise ConfigError(f"run.snapshot_times = {cfg.run.snapshot_times!r}: every time "

@@ -39,7 +39,8 @@ class Simulation:
     Particles are kept in cell order; use ``state.ids`` to follow them.
     """
 
-    def __init__(self, cfg: Config, state: ParticleState | None = None):
+    def __init__(self, cfg: Config, state: ParticleState | None = None, t0: float = 0.0,
+                 _restore: dict | None = None):
         self.cfg = cfg
         if cfg.run.threads:
             numba.set_num_threads(min(cfg.run.threads, numba.config.NUMBA_NUM_THREADS))
@@ -58,7 +59,7 @@ class Simulation:
         self.sfs_model = get_model(cfg.sfs.model)
         self.sfs_constant = (cfg.sfs.constant if cfg.sfs.constant >= 0 or self.sfs_model is None
                              else self.sfs_model.constant)
-        self.t = 0.0
+        self.t = float(t0)
         self.step_count = 0
         self.last_dt = 0.0
         self.pair_count = 0
@@ -82,9 +83,41 @@ class Simulation:
             vol = np.prod(self.box) / N
             self.state.H[:] = (3.0 * self.n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
         self.timings = {}
+        if _restore is not None:
+            self._restore(_restore)
+            return
         self._update_neighbours(force=True)
         self.evaluate(self.state.v)
         self.dt = self.timestep()
+
+    # ----------------------------------------------------------------------------------
+    def checkpoint_state(self) -> dict:
+        """Everything needed to continue bit for bit: the particles in their current order,
+        accelerations, clock, and the neighbour list's build positions and radii."""
+        st = self.state
+        return {"x": st.x, "v": st.v, "m": st.m, "H": st.H, "ids": st.ids, "box": self.box,
+                "acc": self.acc, "R": self._R, "x_built": self._x_built,
+                "t": self.t, "step_count": self.step_count, "dt": self.dt,
+                "last_dt": self.last_dt, "list_builds": self.list_builds}
+
+    @classmethod
+    def from_checkpoint(cls, cfg: Config, ck: dict) -> "Simulation":
+        """Rebuild a simulation from :meth:`checkpoint_state` (no force evaluation)."""
+        st = ParticleState(np.array(ck["x"]), np.array(ck["v"]), np.array(ck["m"]),
+                           np.array(ck["H"]), np.array(ck["ids"]), np.array(ck["box"]))
+        return cls(cfg, state=st, _restore=ck)
+
+    def _restore(self, ck):
+        self.acc = np.array(ck["acc"], dtype=self.dtype)
+        self.t = float(ck["t"])
+        self.step_count = int(ck["step_count"])
+        self.dt = float(ck["dt"])
+        self.last_dt = float(ck["last_dt"])
+        x_now = self.state.x
+        self.state.x = np.array(ck["x_built"], dtype=self.dtype)
+        self._build_neighbours(np.array(ck["R"], dtype=self.dtype))
+        self.state.x = x_now
+        self.list_builds = int(ck["list_builds"])
 
     # ----------------------------------------------------------------------------------
     def _sort(self, hmax):
@@ -187,6 +220,12 @@ class Simulation:
         t0 = time.perf_counter()
         cpu.eddy_viscosities(f["J"], f["rho"], self.state.H, self.cfg.sfs.filter_width,
                              self.sfs_constant, self.sfs_model.function, f["eta_sfs"])
+        bad = ~np.isfinite(f["eta_sfs"]) | (f["eta_sfs"] < 0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: non-finite or "
+                                  f"negative eddy viscosity {f['eta_sfs'][i]!r} from SFS model "
+                                  f"{self.cfg.sfs.model!r} at particle id {int(self.state.ids[i])}")
         self._acc_time("sfs", time.perf_counter() - t0)
 
     def timestep(self):

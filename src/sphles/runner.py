@@ -1,35 +1,68 @@
-"""Running a configuration to its end time with output: series, snapshots, progress."""
+"""Running a configuration to its end time: series, snapshots, checkpoints, progress,
+failure detection, signals and exact resume."""
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .config import Config
+from .config import Config, ConfigError, load_config
 from .diagnostics.energy import series_row
 from .integrate import Simulation, SimulationError
 from .io.atomic import write_text_atomic
-from .io.series import SeriesWriter
-from .io.snapshots import snapshot_name, write_snapshot
+from .io.checkpoint import read_checkpoint, write_checkpoint
+from .io.series import COLUMNS, SeriesWriter
+from .io.snapshots import SnapshotError, snapshot_name, write_snapshot
+
+CHECKPOINT = "checkpoint.h5"
+RUN_FILES = ("config.toml", "series.csv", CHECKPOINT)
 
 
-def check_state(sim):
+class Interrupted(Exception):
+    """The run stopped on a signal after writing a checkpoint."""
+
+    def __init__(self, signum):
+        super().__init__(f"stopped by signal {signum}")
+        self.signum = signum
+
+
+def check_state(sim, dt0):
     """Raise SimulationError naming time, step, particle and quantity if the state is not
-    finite or the time step collapsed."""
-    st, f = sim.state, sim.fields
+    finite, leaves the configured density/pressure band, or the time step collapsed."""
+    st, f, run = sim.state, sim.fields, sim.cfg.run
+    where = f"t = {sim.t:.6g}, step {sim.step_count}"
     for name, arr in (("position", st.x), ("velocity", st.v), ("acceleration", sim.acc),
                       ("density", f["rho"]), ("smoothing length", st.H)):
-        bad = ~np.isfinite(arr)
+        bad = ~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1)
         if bad.any():
-            idx = int(np.argwhere(bad.reshape(arr.shape[0], -1).any(axis=1))[0, 0])
-            raise SimulationError(f"t = {sim.t:.6g}, step {sim.step_count}: non-finite "
-                                  f"{name} at particle id {int(st.ids[idx])}")
-    if not (sim.dt > 1e-12 * max(sim.cfg.run.t_end, 1.0)):
-        raise SimulationError(f"t = {sim.t:.6g}, step {sim.step_count}: time step collapsed "
-                              f"to {sim.dt:.3g}")
+            i = int(np.argmax(bad))
+            raise SimulationError(f"{where}: non-finite {name} at particle id "
+                                  f"{int(st.ids[i])}")
+    fl = sim.cfg.fluid
+    lo, hi = (b * fl.rho_ref for b in run.density_band)
+    rho = f["rho"]
+    for i, what in ((int(np.argmin(rho)), "below"), (int(np.argmax(rho)), "above")):
+        if not lo <= rho[i] <= hi:
+            raise SimulationError(f"{where}: density {rho[i]:.6g} at particle id "
+                                  f"{int(st.ids[i])} outside run.density_band "
+                                  f"[{lo:g}, {hi:g}] ({what})")
+    if run.pressure_band:
+        p = fl.p_ref + fl.c_s ** 2 * (rho - fl.rho_ref)
+        plo, phi = run.pressure_band
+        i = int(np.argmin(p)) if p.min() < plo else int(np.argmax(p))
+        if not plo <= p[i] <= phi:
+            raise SimulationError(f"{where}: pressure {p[i]:.6g} at particle id "
+                                  f"{int(st.ids[i])} outside run.pressure_band "
+                                  f"[{plo:g}, {phi:g}]")
+    if not (sim.dt > run.dt_collapse * dt0):
+        i = int(np.argmax(f["vsig"]))
+        raise SimulationError(f"{where}: time step collapsed to {sim.dt:.3g} (< "
+                              f"run.dt_collapse x initial dt {dt0:.3g}); largest signal "
+                              f"velocity {f['vsig'][i]:.3g} at particle id {int(st.ids[i])}")
 
 
 class Progress:
@@ -65,56 +98,190 @@ def _hms(sec):
     return f"{sec // 3600:02d}:{sec // 60 % 60:02d}:{sec % 60:02d}"
 
 
-def run(cfg: Config, output_dir=None, stream=sys.stdout, sim: Simulation | None = None):
-    """Run ``cfg`` to ``run.t_end``, writing ``config.toml``, ``series.csv`` and snapshots
-    into ``output_dir`` (default ``run.output_dir``).  Returns the Simulation."""
+def check_output_dir(out: Path, force: bool):
+    """Refuse to write into a directory holding a previous run unless ``force``."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"output {out} exists and is not a directory")
+    if out.is_dir() and not force and any((out / f).exists() for f in RUN_FILES):
+        raise ConfigError(f"output directory {out} already holds a run; use --force to "
+                          f"overwrite it or --resume {out} to continue it")
+
+
+class Runner:
+    """Drives a Simulation to ``run.t_end`` with all output (see :func:`run`)."""
+
+    def __init__(self, cfg: Config, out: Path, sim: Simulation, stream, runner_state=None):
+        self.cfg, self.out, self.sim, self.stream = cfg, out, sim, stream
+        rs = runner_state or {}
+        self.snap_index = rs.get("snap_index", 0)
+        self.snaps = sorted(t for t in set(float(t) for t in cfg.run.snapshot_times)
+                            if t > rs.get("t_snap_done", -math.inf))
+        self.dt0 = rs.get("dt0", sim.dt)
+        self.series = SeriesWriter(out / "series.csv", cfg.run.series_interval,
+                                   append=runner_state is not None)
+        if runner_state is not None:
+            self.series.prev = rs["series_prev"]
+            self.series.pending = rs["series_pending"]
+        self.t_snap_done = rs.get("t_snap_done", -math.inf)
+        self._signal = None
+
+    def state(self):
+        return {"snap_index": self.snap_index, "t_snap_done": self.t_snap_done,
+                "dt0": self.dt0, "series_prev": self.series.prev,
+                "series_pending": self.series.pending}
+
+    def checkpoint(self):
+        write_checkpoint(self.out / CHECKPOINT, self.sim.checkpoint_state(), self.state(),
+                         self.cfg.to_toml())
+
+    def _snapshot_due(self):
+        while self.snaps and self.snaps[0] <= self.sim.t * (1.0 + 1e-12):
+            write_snapshot(self.out / snapshot_name(self.snap_index), self.sim)
+            self.snap_index += 1
+            self.t_snap_done = self.snaps.pop(0)
+
+    def _on_signal(self, signum, frame):
+        self._signal = signum
+
+    def run(self, fresh: bool):
+        sim, cfg = self.sim, self.cfg
+        t_end = cfg.run.t_end
+        progress = Progress(sim, t_end, cfg.run.progress_interval, self.stream)
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+        last_ck = time.perf_counter()
+        try:
+            if fresh:
+                self.series.add(series_row(sim))
+                self._snapshot_due()
+            while sim.t < t_end * (1.0 - 1e-12):
+                target = min([t_end] + self.snaps)
+                dt = sim.dt
+                left = target - sim.t
+                if dt >= left:
+                    dt = left                 # land exactly on the output time
+                elif 1.5 * dt > left:
+                    dt = 0.5 * left           # two equal steps rather than a tiny last one
+                sim.step(dt)
+                if abs(sim.t - target) < 1e-9 * max(1.0, target):
+                    sim.t = target
+                check_state(sim, self.dt0)
+                self.series.add(series_row(sim))
+                self._snapshot_due()
+                progress.update()
+                if self._signal is not None:
+                    self.checkpoint()
+                    self.series.fh.flush()
+                    self.stream.write(f"sphles: signal {self._signal} at t = {sim.t:.6g}, "
+                                      f"step {sim.step_count}: checkpoint written; continue "
+                                      f"with `sphles run --resume {self.out}`\n")
+                    raise Interrupted(self._signal)
+                if (cfg.run.checkpoint_interval > 0
+                        and time.perf_counter() - last_ck >= cfg.run.checkpoint_interval):
+                    self.checkpoint()
+                    last_ck = time.perf_counter()
+                if cfg.run.max_steps and sim.step_count >= cfg.run.max_steps:
+                    self.stream.write(f"stopping at run.max_steps = {cfg.run.max_steps}\n")
+                    break
+        except SimulationError as e:
+            self.series.close()
+            self.stream.write(f"sphles: run failed: {e}\n")
+            self.stream.write(f"sphles: series so far in {self.out / 'series.csv'}"
+                              + (f"; last good checkpoint {self.out / CHECKPOINT}"
+                                 if (self.out / CHECKPOINT).exists() else "") + "\n")
+            raise
+        except Interrupted:
+            self.series.fh.close()
+            raise
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        self.checkpoint()
+        self.series.close()
+        write_snapshot(self.out / snapshot_name(self.snap_index), sim)
+        progress.update(force=True)
+        return sim
+
+
+def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None,
+        force=True):
+    """Run ``cfg`` to ``run.t_end``, writing ``config.toml``, ``series.csv``, snapshots and
+    ``checkpoint.h5`` into ``output_dir`` (default ``run.output_dir``).  Nothing is written
+    before the configuration and the initial state have been built without error.
+    Returns the Simulation."""
+    stream = sys.stdout if stream is None else stream
     out = Path(output_dir if output_dir is not None else cfg.run.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "config.toml", cfg.to_toml())
+    check_output_dir(out, force)
     t_start = time.perf_counter()
     if sim is None:
-        sim = Simulation(cfg)
+        sim = make_simulation(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    for f in out.glob("snapshot_*.h5"):
+        f.unlink()
+    (out / CHECKPOINT).unlink(missing_ok=True)
+    write_text_atomic(out / "config.toml", cfg.to_toml())
     stream.write(f"sphles: {cfg.case.name}, N = {sim.state.n}, kernel {cfg.scheme.kernel}, "
                  f"N_ngb = {cfg.scheme.n_ngb:g}, t_end = {cfg.run.t_end:g}, output {out}\n")
-    t_end = cfg.run.t_end
-    snaps = sorted(set(float(t) for t in cfg.run.snapshot_times))
-    snap_index = 0
-    series = SeriesWriter(out / "series.csv", cfg.run.series_interval)
-    progress = Progress(sim, t_end, cfg.run.progress_interval, stream)
-    try:
-        series.add(series_row(sim))
-        while snaps and snaps[0] <= sim.t:
-            write_snapshot(out / snapshot_name(snap_index), sim)
-            snap_index += 1
-            snaps.pop(0)
-        while sim.t < t_end * (1.0 - 1e-12):
-            target = min([t_end] + snaps)
-            dt = sim.dt
-            left = target - sim.t
-            if dt >= left:
-                dt = left                 # land exactly on the output time
-            elif 1.5 * dt > left:
-                dt = 0.5 * left           # two equal steps rather than a tiny last one
-            sim.step(dt)
-            if abs(sim.t - target) < 1e-9 * max(1.0, target):
-                sim.t = target
-            check_state(sim)
-            series.add(series_row(sim))
-            while snaps and snaps[0] <= sim.t * (1.0 + 1e-12):
-                write_snapshot(out / snapshot_name(snap_index), sim)
-                snap_index += 1
-                snaps.pop(0)
-            progress.update()
-            if cfg.run.max_steps and sim.step_count >= cfg.run.max_steps:
-                stream.write(f"stopping at run.max_steps = {cfg.run.max_steps}\n")
-                break
-    except SimulationError as e:
-        series.close()
-        stream.write(f"sphles: run failed: {e}\n")
-        raise
-    series.close()
-    write_snapshot(out / snapshot_name(snap_index), sim)
-    progress.update(force=True)
-    wall = time.perf_counter() - t_start
-    stream.write(f"done: {sim.step_count} steps in {wall:.1f} s wall; series {out / 'series.csv'}\n")
+    Runner(cfg, out, sim, stream).run(fresh=True)
+    stream.write(f"done: {sim.step_count} steps in {time.perf_counter() - t_start:.1f} s "
+                 f"wall; series {out / 'series.csv'}\n")
     return sim
+
+
+def make_simulation(cfg: Config) -> Simulation:
+    """The initial Simulation of ``cfg`` (from a snapshot file for ``case.name = snapshot``)."""
+    if cfg.case.name == "snapshot":
+        from .cases.snapshot import state_from_snapshot
+        try:
+            st, t0 = state_from_snapshot(cfg.case.file)
+        except SnapshotError as e:
+            raise ConfigError(f"case.file = {cfg.case.file!r}: {e}") from None
+        if t0 >= cfg.run.t_end:
+            raise ConfigError(f"run.t_end = {cfg.run.t_end:g} must exceed the snapshot's "
+                              f"time {t0:g}")
+        return _initial(cfg, st, t0)
+    return _initial(cfg, None, 0.0)
+
+
+def _initial(cfg, state, t0):
+    try:
+        return Simulation(cfg, state=state, t0=t0)
+    except SimulationError as e:
+        # The initial state cannot even be evaluated: a configuration problem (exit 2).
+        raise ConfigError(f"initial state: {e}") from None
+
+
+def resume(run_dir, overrides=(), stream=None):
+    """Continue the run in ``run_dir`` from its checkpoint (bit for bit the same as an
+    uninterrupted run).  ``overrides`` may change e.g. run.t_end."""
+    stream = sys.stdout if stream is None else stream
+    out = Path(run_dir)
+    ck_path = out / CHECKPOINT
+    if not ck_path.exists():
+        raise ConfigError(f"{out}: no {CHECKPOINT} to resume from")
+    try:
+        sim_state, runner_state, cfg_text = read_checkpoint(ck_path)
+    except SnapshotError as e:
+        raise ConfigError(str(e)) from None
+    cfg_file = out / "config.toml"
+    cfg = load_config(cfg_file, overrides)
+    sim = Simulation.from_checkpoint(cfg, sim_state)
+    if sim.t >= cfg.run.t_end * (1.0 - 1e-12):
+        raise ConfigError(f"{out}: the run already reached run.t_end = {cfg.run.t_end:g}; "
+                          f"pass --set run.t_end=... to extend it")
+    _truncate_series(out / "series.csv", sim.step_count)
+    if overrides:
+        write_text_atomic(cfg_file, cfg.to_toml())
+    stream.write(f"sphles: resuming {out} at t = {sim.t:.6g}, step {sim.step_count}\n")
+    t_start = time.perf_counter()
+    Runner(cfg, out, sim, stream, runner_state).run(fresh=False)
+    stream.write(f"done: {sim.step_count} steps in {time.perf_counter() - t_start:.1f} s "
+                 f"wall; series {out / 'series.csv'}\n")
+    return sim
+
+
+def _truncate_series(path, step):
+    """Drop rows written after the checkpoint's step (their successors will be rewritten)."""
+    lines = Path(path).read_text().splitlines(keepends=True)
+    k = COLUMNS.index("step")
+    keep = [lines[0]] + [ln for ln in lines[1:] if ln.strip() and int(ln.split(",")[k]) < step]
+    write_text_atomic(path, "".join(keep))

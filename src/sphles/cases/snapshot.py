@@ -1,0 +1,35 @@
+"""Initial condition from an HDF5 snapshot in the GIZMO/GADGET layout (sphles' own or
+GIZMO's): PartType0/Coordinates, Velocities, Masses required; SmoothingLength (the kernel
+support radius, as GIZMO writes it) and ParticleIDs used when present; the box from
+Header/BoxLengths or BoxSize."""
+import numpy as np
+
+from ..io.snapshots import SnapshotError, read_snapshot
+from ..state import ParticleState
+
+
+def state_from_snapshot(path):
+    """(ParticleState, time) read from ``path``; SnapshotError for unusable files."""
+    d = read_snapshot(path)
+    x = np.asarray(d["Coordinates"], dtype=np.float64)
+    n = x.shape[0]
+    v = np.asarray(d["Velocities"], dtype=np.float64)
+    m = np.asarray(d["Masses"], dtype=np.float64).reshape(-1)
+    if x.ndim != 2 or x.shape[1] != 3 or v.shape != (n, 3) or m.shape != (n,):
+        raise SnapshotError(f"{path}: Coordinates/Velocities must be (N, 3) and Masses (N,), "
+                            f"got {x.shape}, {v.shape}, {m.shape}")
+    if n == 0:
+        raise SnapshotError(f"{path}: no particles")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v)) and np.all(m > 0)):
+        raise SnapshotError(f"{path}: non-finite coordinates/velocities or non-positive masses")
+    box = np.asarray(d["BoxLengths"], dtype=np.float64)
+    if box.shape != (3,) or not np.all(box > 0):
+        raise SnapshotError(f"{path}: invalid box {box}")
+    H = np.asarray(d.get("SmoothingLength", np.zeros(n)), dtype=np.float64).reshape(-1)
+    if H.shape != (n,):
+        raise SnapshotError(f"{path}: SmoothingLength has {H.shape[0]} entries for {n} particles")
+    ids = np.asarray(d.get("ParticleIDs", np.arange(n)), dtype=np.int64).reshape(-1)
+    if len(np.unique(ids)) != n:
+        raise SnapshotError(f"{path}: ParticleIDs are not unique")
+    return ParticleState(np.ascontiguousarray(np.mod(x, box)), np.ascontiguousarray(v), m,
+                         np.where(H > 0, H, 0.0), ids, box), float(d["Time"])

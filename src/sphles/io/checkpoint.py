@@ -1,0 +1,49 @@
+"""Checkpoints: one HDF5 file with all the state needed to continue a run bit for bit."""
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .atomic import atomic_path
+from .snapshots import SnapshotError
+
+FORMAT = "sphles-checkpoint-1"
+ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "R", "x_built")
+SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
+
+
+def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str):
+    """Write ``Simulation.checkpoint_state()`` plus the runner's bookkeeping atomically."""
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as h:
+            h.attrs["format"] = FORMAT
+            h.attrs["config"] = config_toml
+            h.attrs["runner"] = json.dumps(runner_state)
+            for k in SCALARS:
+                h.attrs[k] = sim_state[k]
+            for k in ARRAYS:
+                h[k] = np.asarray(sim_state[k])
+    return Path(path)
+
+
+def read_checkpoint(path):
+    """(sim_state, runner_state, config_toml) of a checkpoint; SnapshotError if the file is
+    missing, truncated or not a sphles checkpoint."""
+    path = Path(path)
+    try:
+        h = h5py.File(path, "r")
+    except (OSError, ValueError) as e:
+        raise SnapshotError(f"{path}: not a readable checkpoint ({e})") from None
+    with h:
+        if h.attrs.get("format") != FORMAT:
+            raise SnapshotError(f"{path}: not a sphles checkpoint")
+        try:
+            st = {k: h[k][()] for k in ARRAYS}
+            for k in SCALARS:
+                st[k] = h.attrs[k].item() if hasattr(h.attrs[k], "item") else h.attrs[k]
+            runner = json.loads(h.attrs["runner"])
+            cfg = str(h.attrs["config"])
+        except (KeyError, OSError) as e:
+            raise SnapshotError(f"{path}: incomplete checkpoint ({e})") from None
+    return st, runner, cfg

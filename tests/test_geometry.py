@@ -52,10 +52,10 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
     G = rng.normal(size=(3, 3))
     rho = 1.0 + st.x @ g_rho
     v = np.ascontiguousarray(st.x @ G.T)
-    offsets, nbr = sim.neighbours
+    nl = sim.neighbours
     B = np.zeros((st.n, 6)); kap = np.zeros(st.n); gr = np.zeros((st.n, 3))
     gp = np.zeros((st.n, 3)); J = np.zeros((st.n, 9))
-    cpu.gradients(st.x, sim.box, offsets, nbr, st.H, rho, v, sim.kid, 5.0, 1e-12, 1.0, 1.0,
+    cpu.gradients(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, rho, v, sim.kid, 5.0, 1e-12, 1.0, 1.0,
                   B, kap, gr, gp, J)
     inside = _interior(sim)
     assert inside.sum() > 20
@@ -66,17 +66,17 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
 
 def _face_areas(sim):
     st, f = sim.state, sim.fields
-    offsets, nbr = sim.neighbours
-    A = np.zeros((len(nbr), 3))
-    cpu.face_areas(st.x, sim.box, offsets, nbr, st.H, f["vol"], f["B"], sim.kid, A)
-    return offsets, nbr, A
+    nl = sim.neighbours
+    A = np.zeros((len(nl.nbr), 3))
+    cpu.face_areas(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
+    return nl, A
 
 
 def test_face_areas_antisymmetric_bit_for_bit(cfg_factory):
     sim = _sim(cfg_factory, "case.n=10", "case.jitter=0.7")
-    offsets, nbr, A = _face_areas(sim)
-    row = np.repeat(np.arange(sim.state.n), np.diff(offsets))
-    index = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(row, nbr))}
+    nl, A = _face_areas(sim)
+    row, col, pos = nl.pairs()
+    index = {(int(i), int(j)): int(k) for i, j, k in zip(row, col, pos)}
     nonzero = 0
     for (i, j), k in index.items():
         kk = index[(j, i)]
@@ -100,9 +100,11 @@ def test_face_area_function_antisymmetric():
 
 def test_face_areas_close_on_perfect_lattice(cfg_factory):
     sim = _sim(cfg_factory, "case.n=10")
-    offsets, nbr, A = _face_areas(sim)
-    total = np.add.reduceat(A, offsets[:-1], axis=0)
-    typical = np.mean(np.linalg.norm(A, axis=1))
+    nl, A = _face_areas(sim)
+    row, _, pos = nl.pairs()
+    total = np.zeros((sim.state.n, 3))
+    np.add.at(total, row, A[pos])
+    typical = np.mean(np.linalg.norm(A[pos], axis=1))
     assert np.max(np.abs(total)) < 1e-13 * typical * 170
 
 

@@ -35,10 +35,11 @@ def interacting_pairs(sim):
     """Ordered pairs (i, j) with r_ij < max(H_i, H_j) in the current list."""
     from .backends import cpu
     st, f = sim.state, sim.fields
-    offsets, nbr = sim.neighbours
-    A = np.zeros((len(nbr), 3))
-    cpu.face_areas(st.x, sim.box, offsets, nbr, st.H, f["vol"], f["B"], sim.kid, A)
-    return int(np.count_nonzero(np.any(A != 0, axis=1)))
+    nl = sim.neighbours
+    A = np.zeros((len(nl.nbr), 3))
+    cpu.face_areas(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
+    _, _, k = nl.pairs()
+    return int(np.count_nonzero(np.any(A[k] != 0, axis=1)))
 
 
 def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=3,

@@ -121,7 +121,7 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                     choices=("arithmetic", "harmonic")),
         "viscous_limiter": Option(bool, True, "drop the part of a viscous pair force that "
                                   "would increase the pair's relative velocity"),
-        "neighbour_skin": Option(float, 0.2, "relative margin of the neighbour-list radius "
+        "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,
                                  hi=1.0),

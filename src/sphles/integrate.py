@@ -65,6 +65,7 @@ class Simulation:
         self.pair_count = 0
         self.neighbours = None
         self.list_builds = 0
+        self._max_row = 0
         N = self.state.n
         dt = self.dtype
         self.fields = {
@@ -142,7 +143,11 @@ class Simulation:
         boxd = self.box.astype(st.x.dtype)
         cid = nb.cell_indices(st.x, boxd, ncell)
         order, cell_start = nb.counting_sort(cid, int(np.prod(ncell)))
-        self.neighbours = nb.build_neighbour_list(st.x, R, boxd, ncell, reach, cell_start, order)
+        cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
+        self.neighbours = nb.build_neighbour_list(st.x, R, boxd, ncell, reach, cell_start,
+                                                  order, cap)
+        nl = self.neighbours
+        self._max_row = int(np.max(nl.end - nl.start, initial=0))
         self._R = R
         self._x_built = st.x.copy()
         self._cap = R.copy()
@@ -176,9 +181,10 @@ class Simulation:
         st, f = self.state, self.fields
         boxd = self.box.astype(st.x.dtype)
         for _ in range(8):
-            offsets, nbr = self.neighbours
+            nl = self.neighbours
             t1 = time.perf_counter()
-            bad = cpu.solve_smoothing_lengths(st.x, boxd, offsets, nbr, st.H, self._cap,
+            bad = cpu.solve_smoothing_lengths(st.x, boxd, nl.start, nl.end, nl.nbr, st.H,
+                                              self._cap,
                                               f["n"], self.kid, self.n_ngb, self.h_tol, 50)
             self._acc_time("smoothing_length", time.perf_counter() - t1)
             if bad == 0:
@@ -188,25 +194,25 @@ class Simulation:
         else:
             raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
                                   f"length solve did not converge for {bad} particles")
-        offsets, nbr = self.neighbours
+        nl = self.neighbours
         f["rho"][:] = st.m * f["n"]
         f["vol"][:] = 1.0 / f["n"]
         t0 = time.perf_counter()
-        cpu.gradients(st.x, boxd, offsets, nbr, st.H, f["rho"], v_eval, self.kid,
+        cpu.gradients(st.x, boxd, nl.start, nl.end, nl.nbr, st.H, f["rho"], v_eval, self.kid,
                       self.cfg.fluid.c_s, self.alpha_factor, self.s_v, self.s_p,
                       f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"])
         t1 = time.perf_counter()
         self._acc_time("gradients", t1 - t0)
         self._eddy_viscosity()
         fl = self.cfg.fluid
-        cpu.forces(st.x, boxd, offsets, nbr, st.H, f["vol"], f["rho"], v_eval, f["B"],
+        cpu.forces(st.x, boxd, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["rho"], v_eval, f["B"],
                    f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
                    fl.rho_ref, fl.p_ref, fl.c_s, fl.eta, self.visc_mode,
                    self.cfg.scheme.viscous_limiter, self.psi1, self.psi2, self.riemann,
                    self._fbuf, self._vbuf, self.force, f["vsig"])
         self._acc_time("forces", time.perf_counter() - t1)
         self.acc = self.force / st.m[:, None]
-        self.pair_count = int(offsets[-1])
+        self.pair_count = nl.entries
 
     def _acc_time(self, name, dt):
         self.timings[name] = self.timings.get(name, 0.0) + dt

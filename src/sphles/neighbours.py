@@ -5,6 +5,8 @@ search radius (the support radius plus a skin, so the H solve can grow H without
 Stored in CSR form (``offsets``, ``neighbours``), self excluded, ordered by the cell
 traversal, so every pass over it is deterministic.
 """
+from dataclasses import dataclass
+
 import numpy as np
 import numba
 from numba import prange
@@ -63,8 +65,30 @@ def _cell_range(c, m, nc):
     return c - m, 2 * m + 1, True
 
 
+@dataclass
+class NeighbourList:
+    """Neighbours of particle i are ``nbr[start[i]:end[i]]`` (rows may be padded)."""
+    start: np.ndarray
+    end: np.ndarray
+    nbr: np.ndarray
+
+    @property
+    def entries(self):
+        """Total number of (ordered) neighbour pairs."""
+        return int(np.sum(self.end - self.start))
+
+    def pairs(self):
+        """(i, j) arrays of every entry, and the entry positions k in ``nbr``."""
+        counts = self.end - self.start
+        i = np.repeat(np.arange(len(counts)), counts)
+        k = np.concatenate([np.arange(a, b) for a, b in zip(self.start, self.end)]) \
+            if len(counts) else np.zeros(0, np.int64)
+        return i, self.nbr[k].astype(np.int64), k
+
+
 @loop
-def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fill):
+def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fill,
+                   capacity, counts):
     n = x.shape[0]
     bx, by, bz = box[0], box[1], box[2]
     for i in prange(n):
@@ -78,6 +102,7 @@ def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fi
         s2, k2, w2 = _cell_range(c2, reach, ncell[2])
         cnt = 0
         pos = offsets[i] if fill else 0
+        limit = pos + capacity
         for a in range(k0):
             ca = (s0 + a) % ncell[0] if w0 else a
             for b in range(k1):
@@ -94,26 +119,36 @@ def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fi
                         dz = minimum_image(x[j, 2] - zi, bz)
                         h = max(hi, Hs[j])
                         if dx * dx + dy * dy + dz * dz < h * h:
-                            if fill:
+                            if fill and pos < limit:
                                 out[pos] = j
                                 pos += 1
                             cnt += 1
-        if not fill:
-            out[i] = cnt
+        counts[i] = cnt
 
 
-def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order):
-    """CSR neighbour list (see module docstring); ``order``/``cell_start`` from
+def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0):
+    """Neighbour list (see module docstring); ``order``/``cell_start`` from
     :func:`counting_sort` of the particles' cell indices.
 
-    Requires the cell width times ``reach`` to be >= max(Hs) and max(Hs) < box/2.
+    With ``capacity`` > 0 the list is filled in one traversal into rows of that many slots
+    (padded layout); if any particle has more neighbours, it falls back to counting first
+    (exact rows, two traversals).  Requires the cell width times ``reach`` to be >= max(Hs).
     """
     n = x.shape[0]
     counts = np.empty(n, dtype=np.int64)
+    if capacity > 0:
+        start = np.arange(n, dtype=np.int64) * capacity
+        nbr = np.empty(n * capacity, dtype=np.int32)
+        _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, start, nbr, True,
+                       capacity, counts)
+        if counts.max(initial=0) <= capacity:
+            return NeighbourList(start, start + counts, nbr)
     dummy = np.empty(0, dtype=np.int64)
-    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, dummy, counts, False)
+    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, dummy, dummy, False, 0,
+                   counts)
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     nbr = np.empty(offsets[-1], dtype=np.int32)
-    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True)
-    return offsets, nbr
+    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True,
+                   np.iinfo(np.int64).max // 4, counts)
+    return NeighbourList(offsets[:-1], offsets[1:], nbr)

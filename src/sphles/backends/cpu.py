@@ -21,7 +21,7 @@ from ..physics.gradients import gradient_limiter_factor, limiter_alpha, norm3
 
 
 @loop
-def solve_smoothing_lengths(x, box, offsets, nbr, H, Hs, n_out, kid, n_ngb, tol, max_iter):
+def solve_smoothing_lengths(x, box, start, end, nbr, H, Hs, n_out, kid, n_ngb, tol, max_iter):
     """Solve (4 pi/3) H_i^3 n_i = N_ngb per particle (METHOD.md section 1) in place.
 
     H holds the initial guess and receives the solution, n_out the number density
@@ -42,7 +42,7 @@ def solve_smoothing_lengths(x, box, offsets, nbr, H, Hs, n_out, kid, n_ngb, tol,
             w0, dw0 = kernel_w_dh(kid, 0.0, h)
             nd = w0
             dn = dw0
-            for k in range(offsets[i], offsets[i + 1]):
+            for k in range(start[i], end[i]):
                 j = nbr[k]
                 dx = minimum_image(x[j, 0] - xi, box[0])
                 dy = minimum_image(x[j, 1] - yi, box[1])
@@ -70,7 +70,7 @@ def solve_smoothing_lengths(x, box, offsets, nbr, H, Hs, n_out, kid, n_ngb, tol,
 
 
 @loop
-def gradients(x, box, offsets, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
+def gradients(x, box, start, end, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
               B_out, kappa_out, grho_out, gp_out, J_out):
     """MLS matrix B_i, its condition number, and limited gradients of rho, p and v.
 
@@ -90,7 +90,7 @@ def gradients(x, box, offsets, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
         sv0 = sv1 = sv2 = 0.0
         sw0 = sw1 = sw2 = 0.0
         rmax = rmin = umax = umin = vmax = vmin = wmax = wmin = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(start[i], end[i]):
             j = nbr[k]
             dx = minimum_image(x[j, 0] - xi, box[0])
             dy = minimum_image(x[j, 1] - yi, box[1])
@@ -158,7 +158,7 @@ FORCE_CHUNKS = 8
 
 
 @loop
-def forces(x, box, offsets, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
+def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
            rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann,
            fbuf, vbuf, force_out, vsig_out):
     """Total MFM force on every particle (paper eq. 4.2) and its largest signal velocity.
@@ -186,7 +186,7 @@ def forces(x, box, offsets, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
                   J[i, 8])
             fx = fy = fz = 0.0
             vs = 2.0 * c_s
-            for k in range(offsets[i], offsets[i + 1]):
+            for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
                 if j <= i:
                     continue
@@ -236,14 +236,14 @@ def forces(x, box, offsets, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
 
 
 @loop
-def number_density_only(x, box, offsets, nbr, H, kid, n_out):
+def number_density_only(x, box, start, end, nbr, H, kid, n_out):
     """n_i = sum_j W(r_ij, H_i) for fixed H (Eulerian frame and diagnostics)."""
     n = x.shape[0]
     for i in prange(n):
         xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         h = H[i]
         nd = kernel_w(kid, 0.0, h)
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(start[i], end[i]):
             j = nbr[k]
             dx = minimum_image(x[j, 0] - xi, box[0])
             dy = minimum_image(x[j, 1] - yi, box[1])
@@ -255,13 +255,13 @@ def number_density_only(x, box, offsets, nbr, H, kid, n_out):
 
 
 @loop
-def face_areas(x, box, offsets, nbr, H, vol, B, kid, out):
+def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
     """A_ij for every neighbour-list entry (out has shape (len(nbr), 3)), computed as the
     force loop does: for the ordered pair (a, b), a < b, and negated on b's side; zero for
     entries with r >= max(H_i, H_j)."""
     n = x.shape[0]
     for i in prange(n):
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(start[i], end[i]):
             j = nbr[k]
             ia = np.int64(min(i, j))
             ib = np.int64(max(i, j))

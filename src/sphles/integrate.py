@@ -19,7 +19,7 @@ from .backends import cpu
 from .cases import make_initial_state
 from .config import Config
 from .kernels import kernel_id
-from .physics.flux import RIEMANN_IDS
+from .physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
 from .physics.viscosity import VISCOSITY_AVERAGES
 from .sfs import get_model
@@ -55,6 +55,8 @@ class Simulation:
         self.alpha_factor, self.s_v, self.psi1, self.psi2 = tol
         self.s_p = self.s_v
         self.riemann = RIEMANN_IDS[cfg.scheme.riemann]
+        self.frame = FRAME_IDS[cfg.scheme.frame]
+        self.eulerian = self.frame == FRAME_EULERIAN
         self.visc_mode = VISCOSITY_AVERAGES[cfg.scheme.viscosity_average]
         self.sfs_model = get_model(cfg.sfs.model)
         self.sfs_constant = (cfg.sfs.constant if cfg.sfs.constant >= 0 or self.sfs_model is None
@@ -76,7 +78,8 @@ class Simulation:
             "vsig": np.zeros(N, dt),
         }
         self.force = np.zeros((N, 3), dt)
-        self._fbuf = np.zeros((cpu.FORCE_CHUNKS, N, 3), dt)
+        self._fbuf = np.zeros((cpu.FORCE_CHUNKS, N, 4), dt)
+        self.mdot = np.zeros(N, dt)
         self._vbuf = np.zeros((cpu.FORCE_CHUNKS, N), dt)
         self.acc = np.zeros((N, 3), dt)
         if not np.all(self.state.H > 0):
@@ -97,7 +100,8 @@ class Simulation:
         accelerations, clock, and the neighbour list's build positions and radii."""
         st = self.state
         return {"x": st.x, "v": st.v, "m": st.m, "H": st.H, "ids": st.ids, "box": self.box,
-                "acc": self.acc, "R": self._R, "x_built": self._x_built,
+                "acc": self.acc, "force": self.force, "mdot": self.mdot,
+                "R": self._R, "x_built": self._x_built,
                 "t": self.t, "step_count": self.step_count, "dt": self.dt,
                 "last_dt": self.last_dt, "list_builds": self.list_builds}
 
@@ -110,6 +114,8 @@ class Simulation:
 
     def _restore(self, ck):
         self.acc = np.array(ck["acc"], dtype=self.dtype)
+        self.force = np.array(ck["force"], dtype=self.dtype)
+        self.mdot = np.array(ck["mdot"], dtype=self.dtype)
         self.t = float(ck["t"])
         self.step_count = int(ck["step_count"])
         self.dt = float(ck["dt"])
@@ -175,9 +181,9 @@ class Simulation:
         self._sort(float(R.max()))
         self._build_neighbours(st.H * (1.0 + self.cfg.scheme.neighbour_skin))
 
-    def evaluate(self, v_eval):
+    def evaluate(self, v_eval, m_eval=None):
         """Recompute H, densities, gradients and accelerations at the current positions with
-        the velocity ``v_eval`` (the predicted velocity during a step)."""
+        the velocity ``v_eval`` and masses ``m_eval`` (the predicted state during a step)."""
         st, f = self.state, self.fields
         boxd = self.box.astype(st.x.dtype)
         for _ in range(8):
@@ -195,7 +201,7 @@ class Simulation:
             raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
                                   f"length solve did not converge for {bad} particles")
         nl = self.neighbours
-        f["rho"][:] = st.m * f["n"]
+        f["rho"][:] = (st.m if m_eval is None else m_eval) * f["n"]
         f["vol"][:] = 1.0 / f["n"]
         t0 = time.perf_counter()
         cpu.gradients(st.x, boxd, nl.start, nl.end, nl.nbr, st.H, f["rho"], v_eval, self.kid,
@@ -209,9 +215,9 @@ class Simulation:
                    f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
                    fl.rho_ref, fl.p_ref, fl.c_s, fl.eta, self.visc_mode,
                    self.cfg.scheme.viscous_limiter, self.psi1, self.psi2, self.riemann,
-                   self._fbuf, self._vbuf, self.force, f["vsig"])
+                   self.frame, self._fbuf, self._vbuf, self.force, f["vsig"], self.mdot)
         self._acc_time("forces", time.perf_counter() - t1)
-        self.acc = self.force / st.m[:, None]
+        self.acc = self.force / (st.m if m_eval is None else m_eval)[:, None]
         self.pair_count = nl.entries
 
     def _acc_time(self, name, dt):
@@ -248,21 +254,44 @@ class Simulation:
     def step(self, dt: float | None = None):
         """One kick-drift-kick step (METHOD.md section 6) of length ``dt`` (default: the
         Courant step)."""
-        st = self.state
         if dt is None:
             dt = self.dt
-        half = 0.5 * dt
-        st.v += self.acc * half
-        st.x += st.v * dt
-        np.mod(st.x, self.box.astype(st.x.dtype), out=st.x)
-        # np.mod can return box itself for tiny negative inputs: fold back into [0, box).
-        st.x[st.x >= self.box.astype(st.x.dtype)] = 0.0
-        self._update_neighbours()
-        v_pred = st.v + self.acc * half
-        self.evaluate(v_pred)
-        st.v += self.acc * half
+        if self.eulerian:
+            self._step_eulerian(dt)
+        else:
+            self._step_lagrangian(dt)
         self.t += dt
         self.step_count += 1
         self.last_dt = dt
         self.dt = self.timestep()
         return dt
+
+    def _step_lagrangian(self, dt):
+        st = self.state
+        half = 0.5 * dt
+        st.v += self.acc * half
+        st.x += st.v * dt
+        boxd = self.box.astype(st.x.dtype)
+        np.mod(st.x, boxd, out=st.x)
+        # np.mod can return box itself for tiny negative inputs: fold back into [0, box).
+        st.x[st.x >= boxd] = 0.0
+        self._update_neighbours()
+        v_pred = st.v + self.acc * half
+        self.evaluate(v_pred)
+        st.v += self.acc * half
+
+    def _step_eulerian(self, dt):
+        """Fixed particles (paper App. A): kick-kick on the conserved mass m and momentum
+        P = m v with the lab-frame fluxes, evaluated at the predicted state m + dm/dt dt,
+        P + F dt."""
+        st = self.state
+        half = 0.5 * dt
+        P = st.m[:, None] * st.v
+        m_pred = st.m + self.mdot * dt
+        v_pred = (P + self.force * dt) / m_pred[:, None]
+        m_half = st.m + self.mdot * half
+        P_half = P + self.force * half
+        self.evaluate(v_pred, m_pred)
+        st.m = m_half + self.mdot * half
+        st.v = (P_half + self.force * half) / st.m[:, None]
+        self.acc = self.force / st.m[:, None]

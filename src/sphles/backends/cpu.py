@@ -14,7 +14,8 @@ from numba import prange
 from ..jit import loop
 from ..kernels import kernel_w, kernel_w_dh, kernel_w_dw
 from ..physics.eos import barotropic_pressure
-from ..physics.flux import mfm_pair_force, signal_velocity
+from ..physics.flux import (FRAME_EULERIAN, eulerian_signal_velocity, pair_flux,
+                            signal_velocity)
 from ..physics.geometry import (effective_neighbour_number, face_area, minimum_image,
                                 mls_inverse, smoothing_length_update)
 from ..physics.gradients import gradient_limiter_factor, limiter_alpha, norm3
@@ -159,13 +160,15 @@ FORCE_CHUNKS = 8
 
 @loop
 def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
-           rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann,
-           fbuf, vbuf, force_out, vsig_out):
-    """Total MFM force on every particle (paper eq. 4.2) and its largest signal velocity.
+           rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame,
+           fbuf, vbuf, force_out, vsig_out, dm_out):
+    """Total MFM force on every particle (paper eq. 4.2), its mass change rate (Eulerian
+    frame; zero in the Lagrangian frame) and its largest signal velocity.
 
     Each pair with r < max(H_i, H_j) is evaluated once, by its lower index i < j, and its
     flux added to i and subtracted from j (exact antisymmetry, half the work of a gather).
-    fbuf (FORCE_CHUNKS, N, 3) and vbuf (FORCE_CHUNKS, N) are scratch buffers.
+    fbuf (FORCE_CHUNKS, N, 4: mass, momentum) and vbuf (FORCE_CHUNKS, N) are scratch
+    buffers.
     """
     n = x.shape[0]
     T = fbuf.shape[0]
@@ -174,6 +177,7 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
             fbuf[c, i, 0] = 0.0
             fbuf[c, i, 1] = 0.0
             fbuf[c, i, 2] = 0.0
+            fbuf[c, i, 3] = 0.0
             vbuf[c, i] = 2.0 * c_s
         for i in range(c * n // T, (c + 1) * n // T):
             hi = H[i]
@@ -184,7 +188,7 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
             gpa = (gp[i, 0], gp[i, 1], gp[i, 2])
             Ja = (J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6], J[i, 7],
                   J[i, 8])
-            fx = fy = fz = 0.0
+            fm = fx = fy = fz = 0.0
             vs = 2.0 * c_s
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
@@ -198,7 +202,7 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
                 if r2 >= hm * hm:
                     continue
                 r = math.sqrt(r2)
-                Fx, Fy, Fz = mfm_pair_force(
+                Fm, Fx, Fy, Fz = pair_flux(
                     dx, dy, dz, r, kid, Pa, Ba, gra, gpa, Ja, eta_sfs[i],
                     (vol[j], H[j], rho[j], barotropic_pressure(rho[j], rho_ref, p_ref, c_s),
                      v[j, 0], v[j, 1], v[j, 2]),
@@ -206,32 +210,40 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
                     (grho[j, 0], grho[j, 1], grho[j, 2]), (gp[j, 0], gp[j, 1], gp[j, 2]),
                     (J[j, 0], J[j, 1], J[j, 2], J[j, 3], J[j, 4], J[j, 5], J[j, 6], J[j, 7],
                      J[j, 8]),
-                    eta_sfs[j], c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann)
+                    eta_sfs[j], c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame)
                 fx += Fx
                 fy += Fy
                 fz += Fz
+                fm += Fm
                 fbuf[c, j, 0] -= Fx
                 fbuf[c, j, 1] -= Fy
                 fbuf[c, j, 2] -= Fz
+                fbuf[c, j, 3] -= Fm
                 w = signal_velocity(dx, dy, dz, r, v[j, 0] - v[i, 0], v[j, 1] - v[i, 1],
                                     v[j, 2] - v[i, 2], c_s)
+                if frame == FRAME_EULERIAN:
+                    w = max(w, eulerian_signal_velocity(v[i, 0], v[i, 1], v[i, 2],
+                                                        v[j, 0], v[j, 1], v[j, 2], c_s))
                 vs = max(vs, w)
                 vbuf[c, j] = max(vbuf[c, j], w)
             fbuf[c, i, 0] += fx
             fbuf[c, i, 1] += fy
             fbuf[c, i, 2] += fz
+            fbuf[c, i, 3] += fm
             vbuf[c, i] = max(vbuf[c, i], vs)
     for i in prange(n):
-        sx = sy = sz = 0.0
+        sx = sy = sz = sm = 0.0
         vm = 0.0
         for c in range(T):
             sx += fbuf[c, i, 0]
             sy += fbuf[c, i, 1]
             sz += fbuf[c, i, 2]
+            sm += fbuf[c, i, 3]
             vm = max(vm, vbuf[c, i])
         force_out[i, 0] = sx
         force_out[i, 1] = sy
         force_out[i, 2] = sz
+        dm_out[i] = sm
         vsig_out[i] = vm
 
 

@@ -9,7 +9,7 @@ from .atomic import atomic_path
 from .snapshots import SnapshotError
 
 FORMAT = "sphles-checkpoint-1"
-ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "R", "x_built")
+ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "force", "mdot", "R", "x_built")
 SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
 
 

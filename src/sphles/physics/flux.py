@@ -16,31 +16,42 @@ from ..jit import physics
 from ..kernels import kernel_w_dw
 from .geometry import face_area
 from .gradients import pairwise_limit
-from .riemann import interface_pressure, kt_momentum_flux
+from .riemann import hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux
 from .viscosity import face_viscosity, viscous_face_force
 
 RIEMANN_HLLC = 0
 RIEMANN_KT = 1
 RIEMANN_IDS = {"hllc": RIEMANN_HLLC, "kt": RIEMANN_KT}
 
+FRAME_LAGRANGIAN = 0
+FRAME_EULERIAN = 1
+FRAME_IDS = {"lagrangian": FRAME_LAGRANGIAN, "eulerian": FRAME_EULERIAN}
+
 
 @physics
 def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive):
     """Face values of one field from a and from b (face at x_a + (hx, hy, hz)), limited
-    pairwise (sign-preserving for the positive quantities rho and p)."""
+    pairwise (sign-preserving for the positive quantities rho and p).  psi1 < 0 selects
+    first-order faces: the particle values themselves (slope_limiter_tolerance = 0)."""
+    if psi1 < 0.0:
+        return fa, fb
     face_a = fa + ga[0] * hx + ga[1] * hy + ga[2] * hz
     face_b = fb - (gb[0] * hx + gb[1] * hy + gb[2] * hz)
     return pairwise_limit(fa, fb, face_a, face_b, psi1, psi2, positive)
 
 
 @physics
-def mfm_pair_force(dx, dy, dz, r, kid,
-                   Pa, Ba, gra, gpa, Ja, sfs_a,
-                   Pb, Bb, grb, gpb, Jb, sfs_b,
-                   c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann):
-    """Momentum change rate (Fx, Fy, Fz) of a from b; b receives exactly the negative.
+def pair_flux(dx, dy, dz, r, kid,
+              Pa, Ba, gra, gpa, Ja, sfs_a,
+              Pb, Bb, grb, gpb, Jb, sfs_b,
+              c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame):
+    """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b; b
+    receives exactly the negatives.
 
     (dx, dy, dz) = x_b - x_a (minimum image), r its length, kid the kernel id.
+    Lagrangian frame (MFM): the face moves with the contact, dm = 0, F = -p* A (+ viscous).
+    Eulerian frame: fixed particles, the lab-frame flux (mass and momentum, advective part
+    included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).
     """
     Va, Ha, rhoa, pa, vxa, vya, vza = Pa
     Vb, Hb, rhob, pb, vxb, vyb, vzb = Pb
@@ -55,7 +66,7 @@ def mfm_pair_force(dx, dy, dz, r, kid,
     Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
     Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     if not (Aabs > 0.0):
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0
     nx = Ax / Aabs
     ny = Ay / Aabs
     nz = Az / Aabs
@@ -71,7 +82,28 @@ def mfm_pair_force(dx, dy, dz, r, kid,
                                   hx, hy, hz, psi1, psi2, False)
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
                                   hx, hy, hz, psi1, psi2, False)
-    # The face frame moves with v_f = (v_a + v_b)/2; only normal components enter p*.
+    dm = 0.0
+    if frame == FRAME_EULERIAN:
+        if riemann == RIEMANN_KT:
+            fm, px, py, pz = kt_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R,
+                                         vz_R, p_R, nx, ny, nz, c_s)
+        else:
+            fm, px, py, pz = hllc_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R,
+                                           vz_R, p_R, nx, ny, nz, c_s)
+            if not (math.isfinite(fm) and math.isfinite(px) and math.isfinite(py)
+                    and math.isfinite(pz)):
+                fm, px, py, pz = kt_lab_flux(rhoa, vxa, vya, vza, pa, rhob, vxb, vyb, vzb,
+                                             pb, nx, ny, nz, c_s)
+        dm = -fm * Aabs
+        Fx = -px * Aabs
+        Fy = -py * Aabs
+        Fz = -pz * Aabs
+        return _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
+                            vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
+                            c_s, Ax, Ay, Az)
+
+    # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal components
+    # enter p*.
     vfn = 0.5 * ((vxa + vxb) * nx + (vya + vyb) * ny + (vza + vzb) * nz)
     vL = vx_L * nx + vy_L * ny + vz_L * nz - vfn
     vR = vx_R * nx + vy_R * ny + vz_R * nz - vfn
@@ -93,16 +125,25 @@ def mfm_pair_force(dx, dy, dz, r, kid,
         Fy = -pstar * Ay
         Fz = -pstar * Az
 
+    return _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
+                        vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
+                        c_s, Ax, Ay, Az)
+
+
+@physics
+def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz, eta,
+                 visc_mode, visc_limit, c_s, Ax, Ay, Az):
+    """Add the viscous + SFS face force +tau . A (paper eq. 4.2) to (dm, F)."""
     eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
     if eta_f > 0.0:
         rinv = 1.0 / r
-        vx, vy, vz = viscous_face_force(Ja, Jb, vxb - vxa, vyb - vya, vzb - vza,
-                                        dx * rinv, dy * rinv, dz * rinv, r, eta_f,
-                                        Ax, Ay, Az, visc_limit, (1e-8 * c_s) ** 2)
+        vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,
+                                        dz * rinv, r, eta_f, Ax, Ay, Az, visc_limit,
+                                        (1e-8 * c_s) ** 2)
         Fx += vx
         Fy += vy
         Fz += vz
-    return Fx, Fy, Fz
+    return dm, Fx, Fy, Fz
 
 
 @physics
@@ -110,3 +151,12 @@ def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_s):
     """v_sig,ij = 2 c_s - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i (METHOD.md section 6)."""
     w = (dvx * dx + dvy * dy + dvz * dz) / r
     return 2.0 * c_s - min(0.0, w)
+
+
+@physics
+def eulerian_signal_velocity(vxa, vya, vza, vxb, vyb, vzb, c_s):
+    """Signal speed through a fixed face: 2 (c_s + max(|v_a|, |v_b|)) (advection adds to
+    the sound speed when the particles do not move with the flow)."""
+    sa = math.sqrt(vxa * vxa + vya * vya + vza * vza)
+    sb = math.sqrt(vxb * vxb + vyb * vyb + vzb * vzb)
+    return 2.0 * (c_s + max(sa, sb))

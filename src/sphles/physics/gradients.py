@@ -12,9 +12,11 @@ import math
 from ..jit import physics
 
 #: Constants per slope_limiter_tolerance: (alpha factor, s for v and p, psi1, psi2).
-#: Tolerance 0 doubles alpha, 2 halves it; s for density is always 0.
+#: Tolerance 0 doubles alpha and uses first-order faces (psi1 = -1 flags the particle values
+#: as face values; the limited gradients still enter the viscous stress); 2 halves alpha;
+#: s for density is always 0.
 LIMITER_CONSTANTS = {
-    0: (2.0, 0.0, 0.0, 0.0),
+    0: (2.0, 0.0, -1.0, 0.0),
     1: (1.0, 0.1, 0.5, 0.375),
     2: (0.5, 0.125, 0.75, 0.40),
 }

@@ -66,3 +66,57 @@ def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j
     if math.isfinite(p):
         return p
     return 0.0
+
+
+@physics
+def hllc_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R, vz_R, p_R,
+                  nx, ny, nz, c):
+    """HLLC flux through a fixed face with unit normal n (Eulerian frame; Toro 2009, 10.4).
+
+    Conserved U = (rho, rho v), flux F = (rho v_n, rho v_n v + p n); wave speeds and S* as
+    in :func:`hllc_star`; star states U*_K = rho_K (S_K - v_nK)/(S_K - S*) (1, v_K +
+    (S* - v_nK) n).  Returns (mass flux, momentum flux x, y, z) per unit area, L -> R.
+    """
+    vnL = vx_L * nx + vy_L * ny + vz_L * nz
+    vnR = vx_R * nx + vy_R * ny + vz_R * nz
+    S_L = min(vnL, vnR) - c
+    S_R = max(vnL, vnR) + c
+    a = rho_L * (S_L - vnL)
+    b = rho_R * (S_R - vnR)
+    s_star = (p_R - p_L + a * vnL - b * vnR) / (a - b)
+    if S_L >= 0.0:
+        m = rho_L * vnL
+        return m, m * vx_L + p_L * nx, m * vy_L + p_L * ny, m * vz_L + p_L * nz
+    if S_R <= 0.0:
+        m = rho_R * vnR
+        return m, m * vx_R + p_R * nx, m * vy_R + p_R * ny, m * vz_R + p_R * nz
+    if s_star >= 0.0:
+        rho, vx, vy, vz, p, vn, S = rho_L, vx_L, vy_L, vz_L, p_L, vnL, S_L
+    else:
+        rho, vx, vy, vz, p, vn, S = rho_R, vx_R, vy_R, vz_R, p_R, vnR, S_R
+    m = rho * vn
+    fac = rho * (S - vn) / (S - s_star)
+    dvn = s_star - vn
+    # F* = F_K + S_K (U*_K - U_K)
+    fm = m + S * (fac - rho)
+    fx = m * vx + p * nx + S * (fac * (vx + dvn * nx) - rho * vx)
+    fy = m * vy + p * ny + S * (fac * (vy + dvn * ny) - rho * vy)
+    fz = m * vz + p * nz + S * (fac * (vz + dvn * nz) - rho * vz)
+    return fm, fx, fy, fz
+
+
+@physics
+def kt_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R, vz_R, p_R, nx, ny, nz, c):
+    """Kurganov-Tadmor (central, local Lax-Friedrichs) flux through a fixed face:
+    F = (F_L + F_R)/2 - S/2 (U_R - U_L), S = max(|v_nL| + c, |v_nR| + c)
+    (Kurganov & Tadmor 2000; paper App. A, without a dissipation switch)."""
+    vnL = vx_L * nx + vy_L * ny + vz_L * nz
+    vnR = vx_R * nx + vy_R * ny + vz_R * nz
+    S = max(abs(vnL) + c, abs(vnR) + c)
+    mL = rho_L * vnL
+    mR = rho_R * vnR
+    fm = 0.5 * (mL + mR) - 0.5 * S * (rho_R - rho_L)
+    fx = 0.5 * (mL * vx_L + p_L * nx + mR * vx_R + p_R * nx) - 0.5 * S * (rho_R * vx_R - rho_L * vx_L)
+    fy = 0.5 * (mL * vy_L + p_L * ny + mR * vy_R + p_R * ny) - 0.5 * S * (rho_R * vy_R - rho_L * vy_L)
+    fz = 0.5 * (mL * vz_L + p_L * nz + mR * vz_R + p_R * nz) - 0.5 * S * (rho_R * vz_R - rho_L * vz_L)
+    return fm, fx, fy, fz

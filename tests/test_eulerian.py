@@ -1,0 +1,126 @@
+"""Eulerian frame, Kurganov-Tadmor flux and first-order faces (paper App. A)."""
+import math
+
+import numpy as np
+import pytest
+
+from sphles import Simulation
+from sphles.cases import make_initial_state
+from sphles.physics.flux import reconstruct_pair
+from sphles.physics.gradients import LIMITER_CONSTANTS
+from sphles.physics.riemann import hllc_lab_flux, kt_lab_flux
+
+from conftest import kinetic_energy
+
+
+def test_lab_fluxes_of_equal_states_are_the_exact_flux():
+    rho, v, p, n = 1.1, np.array([0.3, -0.2, 0.5]), 6.4, np.array([0.6, 0.0, 0.8])
+    exact = np.concatenate([[rho * v @ n], rho * (v @ n) * v + p * n])
+    for flux in (hllc_lab_flux, kt_lab_flux):
+        f = np.array(flux(rho, *v, p, rho, *v, p, *n, 5.0))
+        assert np.allclose(f, exact, rtol=1e-14, atol=1e-14)
+
+
+def test_tolerance_zero_gives_first_order_faces():
+    psi1, psi2 = LIMITER_CONSTANTS[0][2:]
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        fa, fb = rng.normal(size=2)
+        ga, gb = tuple(rng.normal(size=3)), tuple(rng.normal(size=3))
+        h = rng.normal(size=3)
+        assert reconstruct_pair(fa, fb, ga, gb, *h, psi1, psi2, False) == (fa, fb)
+    # and the default tolerance really reconstructs
+    psi1, psi2 = LIMITER_CONSTANTS[1][2:]
+    assert reconstruct_pair(1.0, 2.0, (1.0, 0, 0), (1.0, 0, 0), 0.5, 0, 0, psi1, psi2,
+                            False) == (1.5, 1.5)
+
+
+def test_eulerian_conserves_mass_and_momentum(cfg_factory):
+    cfg = cfg_factory("case.name=uniform", "case.n=10", "scheme.frame=eulerian",
+                      "fluid.c_s=1.0", "fluid.p_ref=0.25", "fluid.eta=0.01")
+    st = make_initial_state(cfg)
+    rng = np.random.default_rng(5)
+    st.v = rng.normal(size=st.v.shape) * 0.2
+    st.m = st.m * (1 + 0.05 * rng.random(st.n))
+    sim = Simulation(cfg, state=st)
+    x0 = sim.state.x.copy()
+    m0 = sim.state.m.sum()
+    P0 = (sim.state.m[:, None] * sim.state.v).sum(0)
+    for _ in range(40):
+        sim.step()
+    assert np.array_equal(sim.state.x, x0)                      # particles do not move
+    assert abs(sim.state.m.sum() - m0) < 1e-14 * m0
+    assert not np.allclose(sim.state.m, st.m)                   # but masses do change
+    P1 = (sim.state.m[:, None] * sim.state.v).sum(0)
+    assert np.max(np.abs(P1 - P0)) < 1e-13 * np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1))
+
+
+def test_eulerian_free_stream_preservation(cfg_factory):
+    U = [0.4, -0.3, 0.2]
+    cfg = cfg_factory("case.name=uniform", "case.n=10", "scheme.frame=eulerian",
+                      f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]", "fluid.eta=0.01")
+    sim = Simulation(cfg)
+    rho0 = sim.fields["rho"].copy()        # uniform (the lattice sum of W is 1.0019/dx^3)
+    assert np.ptp(rho0) < 1e-13
+    for _ in range(30):
+        sim.step()
+    assert np.max(np.abs(sim.state.v - U)) < 1e-13
+    assert np.max(np.abs(sim.fields["rho"] - rho0)) < 1e-13
+
+
+def test_eulerian_sound_wave_speed(cfg_factory):
+    cfg = cfg_factory("case.name=sound_wave", "case.n=64", "case.layers=8",
+                      "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0",
+                      "fluid.eta=0", "scheme.frame=eulerian")
+    sim = Simulation(cfg)
+    k = 2 * math.pi
+    ts, ph = [], []
+    x = sim.state.x[:, 0]
+    while True:
+        v = sim.state.v[:, 0]
+        ts.append(sim.t)
+        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
+        if sim.t >= 1.0 - 1e-12:
+            break
+        sim.step(min(sim.dt, 1.0 - sim.t))
+    speed = np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+    assert abs(speed - 1.0) < 0.01
+
+
+def _eulerian_tgv2d_rate(cfg_factory, n):
+    nu = 0.05
+    cfg = cfg_factory("case.name=taylor_green_2d", f"case.n={n}", "case.layers=8",
+                      "case.velocity=0.2", "fluid.c_s=2.0", "fluid.p_ref=1.0",
+                      f"fluid.eta={nu}", "scheme.frame=eulerian")
+    sim = Simulation(cfg)
+    ts, es = [], []
+    while sim.t < 1.0 - 1e-12:
+        ts.append(sim.t)
+        es.append(kinetic_energy(sim))
+        sim.step(min(sim.dt, 1.0 - sim.t))
+    ts, es = np.array(ts), np.array(es)
+    m = ts > 0.1
+    return -np.polyfit(ts[m], np.log(es[m]), 1)[0] / (4 * nu)
+
+
+def test_eulerian_viscous_2d_taylor_green_decay(cfg_factory):
+    """Exact rate 4 nu k^2 (k = 1), Ma = 0.1, nu = 0.05.  Measured error: 25 % at 16 and
+    4.3 % at 32 particles per 2 pi (numerical dissipation of the Riemann solver and the
+    viscous limiter); we require < 6 % at 32 and that the error falls with resolution."""
+    r16 = _eulerian_tgv2d_rate(cfg_factory, 16)
+    r32 = _eulerian_tgv2d_rate(cfg_factory, 32)
+    assert abs(r32 - 1.0) < 0.06
+    assert abs(r32 - 1.0) < 0.5 * abs(r16 - 1.0)
+
+
+def test_kt_more_dissipative_than_hllc(cfg_factory):
+    res = {}
+    for r in ("hllc", "kt"):
+        for frame in ("lagrangian", "eulerian"):
+            sim = Simulation(cfg_factory("case.n=12", f"scheme.riemann={r}",
+                                         f"scheme.frame={frame}"))
+            while sim.t < 0.3:
+                sim.step()
+            res[r, frame] = kinetic_energy(sim)
+    assert res["kt", "eulerian"] < res["hllc", "eulerian"]
+    assert res["kt", "lagrangian"] < res["hllc", "lagrangian"]

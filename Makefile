@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/sphles run examples/taylor_green_small.toml
+	$(VENV)/bin/sphles run examples/taylor_green_small.toml --force
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

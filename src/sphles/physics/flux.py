@@ -98,18 +98,11 @@ def pair_flux(dx, dy, dz, r, kid,
         Fx = -px * Aabs
         Fy = -py * Aabs
         Fz = -pz * Aabs
-        return _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
-                            vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
-                            c_s, Ax, Ay, Az)
-
-    # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal components
-    # enter p*.
-    vfn = 0.5 * ((vxa + vxb) * nx + (vya + vyb) * ny + (vza + vzb) * nz)
-    vL = vx_L * nx + vy_L * ny + vz_L * nz - vfn
-    vR = vx_R * nx + vy_R * ny + vz_R * nz - vfn
-    dvn = 0.5 * ((vxa - vxb) * nx + (vya - vyb) * ny + (vza - vzb) * nz)
-
-    if riemann == RIEMANN_KT:
+    elif riemann == RIEMANN_KT:
+        # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal
+        # components enter p*.
+        vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
+                                                    vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
         if not (math.isfinite(pstar) and math.isfinite(g)):
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
@@ -119,6 +112,8 @@ def pair_flux(dx, dy, dz, r, kid,
         Fy = -pstar * Ay - g * Aabs * (vy_R - vy_L)
         Fz = -pstar * Az - g * Aabs * (vz_R - vz_L)
     else:
+        vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
+                                                    vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                    rhoa, dvn, pa, rhob, -dvn, pb, c_s)
         Fx = -pstar * Ax
@@ -128,6 +123,18 @@ def pair_flux(dx, dy, dz, r, kid,
     return _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
                         vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
                         c_s, Ax, Ay, Az)
+
+
+@physics
+def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L, vx_R, vy_R,
+                                  vz_R, nx, ny, nz):
+    """Normal face velocities (v_L, v_R) in the frame v_f = (v_a + v_b)/2, and the
+    first-order normal velocity of a in that frame."""
+    vfn = 0.5 * ((vxa + vxb) * nx + (vya + vyb) * ny + (vza + vzb) * nz)
+    vL = vx_L * nx + vy_L * ny + vz_L * nz - vfn
+    vR = vx_R * nx + vy_R * ny + vz_R * nz - vfn
+    dvn = 0.5 * ((vxa - vxb) * nx + (vya - vyb) * ny + (vza - vzb) * nz)
+    return vL, vR, dvn
 
 
 @physics

@@ -168,7 +168,7 @@ def plot_spectra(curves, path, title="", guide=True, L_c=1.0):
         kk = c.get("k_kern")
         if kk is not None and math.isfinite(kk):
             lab = None
-            if not any(abs(kk - d) < 1e-6 * kk for d in kern_drawn):
+            if not any(abs(kk - d) < 1e-2 * kk for d in kern_drawn):
                 lab = rf"$k_{{kern}} = 2\pi/D_K$ = {kk:.3g}"
                 kern_drawn.append(kk)
             ax.axvline(kk, color=ln.get_color(), ls=":", lw=1.2, label=lab)

@@ -18,14 +18,14 @@ if __name__ == "__main__":
     p.add_argument("--n", type=int, nargs="+", default=[32])
     p.add_argument("--n-ngb", type=float, default=128.0)
     p.add_argument("--precision", default="float64")
-    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--threads", type=int, nargs="+", default=[0])
     p.add_argument("--steps", type=int, default=5)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--json")
     args = p.parse_args()
     bench_main(args)
     if 32 in args.n:
-        r = bench_case(32, args.n_ngb, args.precision, args.threads, args.steps, 1)
+        r = bench_case(32, args.n_ngb, args.precision, max(args.threads), args.steps, 1)
         print(f"\nGIZMO MFM 32^3: {GIZMO_SECONDS_PER_STEP_32} s/step -> sphles is "
               f"{GIZMO_SECONDS_PER_STEP_32 / r['seconds_per_step']:.2f}x faster")
     sys.exit(0)

@@ -195,6 +195,9 @@ def test_start_from_snapshot(tmp_path, capsys):
     assert _cli(["run", "--set", "run.t_end=0.1", "-o", str(out)] + SMALL, capsys)[0] == 0
     snap = out / "snapshot_0000.h5"
     d = read_snapshot(snap)
+    # every snapshot comes with its XDMF description, and the run with the time series
+    assert (out / "snapshot_0000.xmf").exists() and (out / "snapshots.xmf").exists()
+    assert "snapshot_0000.h5:/PartType0/Coordinates" in (out / "snapshot_0000.xmf").read_text()
     out2 = tmp_path / "second"
     rc, so, se = _cli(["run", "--set", "case.name=snapshot", "--set", f"case.file=\"{snap}\"",
                        "--set", "run.t_end=0.2", "-o", str(out2)] + SMALL, capsys)

@@ -34,12 +34,19 @@ def machine_description():
 def interacting_pairs(sim):
     """Ordered pairs (i, j) with r_ij < max(H_i, H_j) in the current list."""
     from .backends import cpu
-    st, f = sim.state, sim.fields
     nl = sim.neighbours
-    A = np.zeros((len(nl.nbr), 3))
-    cpu.face_areas(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
-    _, _, k = nl.pairs()
-    return int(np.count_nonzero(np.any(A[k] != 0, axis=1)))
+    return int(cpu.count_interacting(sim.state.x, sim.box, nl.start, nl.end, nl.nbr,
+                                     sim.state.H))
+
+
+def simulation_bytes(sim):
+    """Bytes held in the simulation's per-particle arrays (state, fields, buffers, list)."""
+    arrays = [sim.state.x, sim.state.v, sim.state.m, sim.state.H, sim.state.ids, sim.acc,
+              sim.force, sim.mdot, sim._fbuf, sim._vbuf, sim._R, sim._x_built, sim._cap]
+    arrays += list(sim.fields.values())
+    nl = sim.neighbours
+    arrays += [nl.start, nl.end, nl.nbr]
+    return int(sum(a.nbytes for a in arrays))
 
 
 def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=3,
@@ -72,9 +79,8 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
         "pair_evaluations_per_second": 2 * pairs / sps,   # gradient pass + force pass
         "seconds_per_pass": per_pass,
         "list_entries_per_particle": sim.pair_count / N,
+        "array_bytes_per_particle": simulation_bytes(sim) / N,
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "bytes_per_particle_peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        * 1024.0 / N,
         "step_medians_over": f"{repeats} x {steps} steps",
     }
 
@@ -82,23 +88,35 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
 def main(args):
     results = {"machine": machine_description(), "cases": []}
     print(f"machine: {results['machine']}")
+    threads = args.threads if isinstance(args.threads, list) else [args.threads]
     for n in args.n:
-        r = bench_case(n, args.n_ngb, args.precision, args.threads, args.steps, args.repeats)
-        results["cases"].append(r)
-        print(f"\n{n}^3 = {r['N']} particles, N_ngb = {r['n_ngb']:g}, {r['precision']}, "
-              f"{r['threads']} threads")
-        print(f"  seconds per step        {r['seconds_per_step']:.4f}")
-        print(f"  particle updates / s    {r['particle_updates_per_second'] / 1e6:.3f} M")
-        print(f"  pair evaluations / s    {r['pair_evaluations_per_second'] / 1e6:.2f} M "
-              f"({r['interacting_pairs_per_particle']:.1f} interacting pairs per particle, "
-              f"2 pair passes)")
-        for k, v in r["seconds_per_pass"].items():
-            print(f"    {k:18s} {v:.4f} s  ({100 * v / r['seconds_per_step']:.0f} %)")
-        print(f"  peak memory             {r['peak_memory_mb']:.0f} MB")
-    if len(results["cases"]) > 1:
-        a, b = results["cases"][0], results["cases"][-1]
-        ratio = (b["seconds_per_step"] / b["N"]) / (a["seconds_per_step"] / a["N"])
-        print(f"\nper-particle cost {b['n']}^3 / {a['n']}^3: {ratio:.3f}")
+        for th in threads:
+            r = bench_case(n, args.n_ngb, args.precision, th, args.steps, args.repeats)
+            results["cases"].append(r)
+            print(f"\n{n}^3 = {r['N']} particles, N_ngb = {r['n_ngb']:g}, {r['precision']}, "
+                  f"{r['threads']} threads")
+            print(f"  seconds per step        {r['seconds_per_step']:.4f}")
+            print(f"  particle updates / s    {r['particle_updates_per_second'] / 1e6:.3f} M")
+            print(f"  pair evaluations / s    {r['pair_evaluations_per_second'] / 1e6:.2f} M "
+                  f"({r['interacting_pairs_per_particle']:.1f} interacting pairs per particle, "
+                  f"2 pair passes)")
+            for k, v in r["seconds_per_pass"].items():
+                print(f"    {k:18s} {v:.4f} s  ({100 * v / r['seconds_per_step']:.0f} %)")
+            print(f"  arrays                  {r['array_bytes_per_particle']:.0f} B per particle")
+            print(f"  peak memory (process)   {r['peak_memory_mb']:.0f} MB")
+    cases = results["cases"]
+    for n in args.n:
+        by_t = {c["threads"]: c for c in cases if c["n"] == n}
+        if len(by_t) > 1:
+            lo, hi = min(by_t), max(by_t)
+            print(f"\n{n}^3 speed-up {lo} -> {hi} threads: "
+                  f"{by_t[lo]['seconds_per_step'] / by_t[hi]['seconds_per_step']:.2f}x")
+    for th in {c["threads"] for c in cases}:
+        by_n = sorted((c for c in cases if c["threads"] == th), key=lambda c: c["N"])
+        if len(by_n) > 1:
+            a, b = by_n[0], by_n[-1]
+            ratio = (b["seconds_per_step"] / b["N"]) / (a["seconds_per_step"] / a["N"])
+            print(f"per-particle cost {b['n']}^3 / {a['n']}^3 ({th} threads): {ratio:.3f}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -42,8 +42,8 @@ class Simulation:
     def __init__(self, cfg: Config, state: ParticleState | None = None, t0: float = 0.0,
                  _restore: dict | None = None):
         self.cfg = cfg
-        if cfg.run.threads:
-            numba.set_num_threads(min(cfg.run.threads, numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(min(cfg.run.threads or numba.config.NUMBA_NUM_THREADS,
+                                  numba.config.NUMBA_NUM_THREADS))
         self.dtype = DTYPES[cfg.run.precision]
         st = make_initial_state(cfg) if state is None else state
         self.state = st.astype(self.dtype)
@@ -211,8 +211,8 @@ class Simulation:
         self._acc_time("gradients", t1 - t0)
         self._eddy_viscosity()
         fl = self.cfg.fluid
-        cpu.forces(st.x, boxd, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["rho"], v_eval, f["B"],
-                   f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
+        cpu.forces(st.x, boxd, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["rho"], v_eval,
+                   f["B"], f["grad_rho"], f["grad_p"], f["J"], f["eta_sfs"], self.kid,
                    fl.rho_ref, fl.p_ref, fl.c_s, fl.eta, self.visc_mode,
                    self.cfg.scheme.viscous_limiter, self.psi1, self.psi2, self.riemann,
                    self.frame, self._fbuf, self._vbuf, self.force, f["vsig"], self.mdot)

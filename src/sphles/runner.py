@@ -3,6 +3,7 @@ failure detection, signals and exact resume."""
 from __future__ import annotations
 
 import math
+import shutil
 import signal
 import sys
 import time
@@ -17,6 +18,7 @@ from .io.atomic import write_text_atomic
 from .io.checkpoint import read_checkpoint, write_checkpoint
 from .io.series import COLUMNS, SeriesWriter
 from .io.snapshots import SnapshotError, snapshot_name, write_snapshot
+from .io.xdmf import write_series_xdmf, write_snapshot_xdmf
 
 CHECKPOINT = "checkpoint.h5"
 RUN_FILES = ("config.toml", "series.csv", CHECKPOINT)
@@ -134,10 +136,16 @@ class Runner:
         write_checkpoint(self.out / CHECKPOINT, self.sim.checkpoint_state(), self.state(),
                          self.cfg.to_toml())
 
+    def _write_snapshot(self):
+        """Snapshot plus its XDMF description (ParaView opens the .xmf directly)."""
+        path = write_snapshot(self.out / snapshot_name(self.snap_index), self.sim)
+        write_snapshot_xdmf(path)
+        write_series_xdmf(self.out, sorted(self.out.glob("snapshot_*.h5")))
+        self.snap_index += 1
+
     def _snapshot_due(self):
         while self.snaps and self.snaps[0] <= self.sim.t * (1.0 + 1e-12):
-            write_snapshot(self.out / snapshot_name(self.snap_index), self.sim)
-            self.snap_index += 1
+            self._write_snapshot()
             self.t_snap_done = self.snaps.pop(0)
 
     def _on_signal(self, signum, frame):
@@ -197,7 +205,7 @@ class Runner:
                 signal.signal(s, h)
         self.checkpoint()
         self.series.close()
-        write_snapshot(self.out / snapshot_name(self.snap_index), sim)
+        self._write_snapshot()
         progress.update(force=True)
         return sim
 
@@ -215,8 +223,10 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
     if sim is None:
         sim = make_simulation(cfg)
     out.mkdir(parents=True, exist_ok=True)
-    for f in out.glob("snapshot_*.h5"):
+    for f in list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf")):
         f.unlink()
+    if (out / "analysis").is_dir():
+        shutil.rmtree(out / "analysis")   # analysis of the run being replaced
     (out / CHECKPOINT).unlink(missing_ok=True)
     write_text_atomic(out / "config.toml", cfg.to_toml())
     stream.write(f"sphles: {cfg.case.name}, N = {sim.state.n}, kernel {cfg.scheme.kernel}, "

@@ -308,3 +308,22 @@ def eddy_viscosities(J, rho, H, filter_width, C, model, out):
     for i in prange(n):
         out[i] = model((J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6],
                         J[i, 7], J[i, 8]), rho[i], filter_width * 2.0 * H[i], C)
+
+
+@loop
+def count_interacting(x, box, start, end, nbr, H):
+    """Number of list entries with r_ij < max(H_i, H_j) (ordered pairs), for benchmarks."""
+    n = x.shape[0]
+    cnt = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        c = 0
+        for k in range(start[i], end[i]):
+            j = nbr[k]
+            dx = minimum_image(x[j, 0] - x[i, 0], box[0])
+            dy = minimum_image(x[j, 1] - x[i, 1], box[1])
+            dz = minimum_image(x[j, 2] - x[i, 2], box[2])
+            hm = max(H[i], H[j])
+            if dx * dx + dy * dy + dz * dz < hm * hm:
+                c += 1
+        cnt[i] = c
+    return cnt.sum()

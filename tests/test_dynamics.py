@@ -26,13 +26,14 @@ def test_mass_exact_and_momentum_round_off_in_disordered_flow(cfg_factory):
     st.v = rng.normal(size=st.v.shape) * 0.3
     st.m = st.m * (1.0 + 0.2 * rng.random(st.n))       # unequal masses
     sim = Simulation(cfg, state=st)
-    m0 = sim.state.m.sum()
+    m0 = sim.state.m[np.argsort(sim.state.ids)].copy()
     p0 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
     scale = float(np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1)))
     for _ in range(60):
         sim.step()
     p1 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
-    assert sim.state.m.sum() == m0
+    assert np.array_equal(sim.state.m[np.argsort(sim.state.ids)], m0)   # every mass exact
+    assert sim.list_builds > 1                       # particles were re-sorted meanwhile
     assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
     assert kinetic_energy(sim) < 0.5 * float(np.sum(st.m * np.sum(st.v ** 2, 1))) / np.prod(sim.box)
 

@@ -127,14 +127,21 @@ class Simulation:
         self.list_builds = int(ck["list_builds"])
 
     # ----------------------------------------------------------------------------------
+    #: Particle storage order: cells along the Morton curve ("morton") or row-major.
+    particle_order = "morton"
+
     def _sort(self, hmax):
         """Re-sort particles into cell order (neighbours close in memory)."""
         st = self.state
         ncell, _ = nb.cell_layout(self.box, hmax)
         cid = nb.cell_indices(st.x, self.box.astype(st.x.dtype), ncell)
+        if self.particle_order == "morton":
+            cid = nb.morton_cell_rank(ncell)[cid]
         order, _ = nb.counting_sort(cid, int(np.prod(ncell)))
         st.permute(order)
         self.acc = np.ascontiguousarray(self.acc[order])
+        self.force = np.ascontiguousarray(self.force[order])
+        self.mdot = self.mdot[order]
 
     def _build_neighbours(self, R):
         """Neighbour list with search radii R (r_ij < max(R_i, R_j)) at the current positions."""

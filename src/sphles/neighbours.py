@@ -39,6 +39,41 @@ def cell_indices(x, box, ncell):
     return cid
 
 
+def _spread_bits(v):
+    """Insert two zero bits between the bits of each entry (10-bit inputs)."""
+    v = v.astype(np.uint64) & np.uint64(0x3FF)
+    v = (v | (v << np.uint64(16))) & np.uint64(0x30000FF)
+    v = (v | (v << np.uint64(8))) & np.uint64(0x300F00F)
+    v = (v | (v << np.uint64(4))) & np.uint64(0x30C30C3)
+    v = (v | (v << np.uint64(2))) & np.uint64(0x9249249)
+    return v
+
+
+_MORTON_CACHE = {}
+
+
+def morton_cell_rank(ncell):
+    """rank[c] of every flat cell index c along the Morton (Z-order) curve: sorting
+    particles by it keeps spatial neighbours closer in memory than row-major cell order
+    (smaller index windows for the neighbour gathers).  Falls back to row-major order for
+    grids over 1024 cells per dimension."""
+    key = tuple(int(c) for c in ncell)
+    if key not in _MORTON_CACHE:
+        n0, n1, n2 = key
+        total = n0 * n1 * n2
+        if max(key) > 1024:
+            _MORTON_CACHE[key] = np.arange(total, dtype=np.int64)
+        else:
+            c = np.arange(total, dtype=np.int64)
+            c0, c1, c2 = c // (n1 * n2), (c // n2) % n1, c % n2
+            code = (_spread_bits(c0) << np.uint64(2)) | (_spread_bits(c1) << np.uint64(1)) \
+                | _spread_bits(c2)
+            rank = np.empty(total, dtype=np.int64)
+            rank[np.argsort(code, kind="stable")] = np.arange(total)
+            _MORTON_CACHE[key] = rank
+    return _MORTON_CACHE[key]
+
+
 @loop(parallel=False)
 def counting_sort(cid, ncells_total):
     """Stable permutation sorting particles by cell, and cell_start (length ncells + 1)."""

@@ -152,13 +152,8 @@ class Simulation:
                 f"kernel search radius {hmax:.4g} exceeds half the smallest box length "
                 f"{self.box.min():.4g}: use more particles, more layers or a smaller n_ngb")
         t0 = time.perf_counter()
-        ncell, reach = nb.cell_layout(self.box, hmax)
-        boxd = self.box.astype(st.x.dtype)
-        cid = nb.cell_indices(st.x, boxd, ncell)
-        order, cell_start = nb.counting_sort(cid, int(np.prod(ncell)))
         cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
-        self.neighbours = nb.build_neighbour_list(st.x, R, boxd, ncell, reach, cell_start,
-                                                  order, cap)
+        self.neighbours = nb.neighbour_list(st.x, R, self.box, cap)
         nl = self.neighbours
         self._max_row = int(np.max(nl.end - nl.start, initial=0))
         self._R = R

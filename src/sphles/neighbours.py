@@ -187,3 +187,17 @@ def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0
     _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True,
                    np.iinfo(np.int64).max // 4, counts)
     return NeighbourList(offsets[:-1], offsets[1:], nbr)
+
+
+def neighbour_list(x, R, box, capacity=0):
+    """Neighbour list of positions ``x`` (in [0, box)) with search radii ``R``: every j with
+    r_ij < max(R_i, R_j).  Builds the cell grid itself (see :func:`build_neighbour_list`)."""
+    box = np.asarray(box, dtype=x.dtype)
+    hmax = float(np.max(R))
+    if 2.0 * hmax >= float(np.min(box)):
+        raise ValueError(f"search radius {hmax:.4g} exceeds half the smallest box length "
+                         f"{float(np.min(box)):.4g}")
+    ncell, reach = cell_layout(box, hmax)
+    cid = cell_indices(x, box, ncell)
+    order, cell_start = counting_sort(cid, int(np.prod(ncell)))
+    return build_neighbour_list(x, R, box, ncell, reach, cell_start, order, capacity)

@@ -21,9 +21,8 @@ from numba import prange
 
 from ..jit import loop, physics
 from ..kernels import kernel_w
-from ..neighbours import cell_layout
+from ..neighbours import neighbour_list
 from ..physics.geometry import minimum_image
-from .mapping import CellGrid, _cell_of, _cell_range
 
 #: Names of the six stored components.
 COMPONENTS = ("xx", "xy", "xz", "yy", "yz", "zz")
@@ -55,39 +54,27 @@ def r_index(tau_norm, rho, v2):
 
 
 @loop
-def _tau_loop(xs, vs, ms, Hs, start, box, ncell, reach, kid, tau):
-    n = xs.shape[0]
-    bx, by, bz = box[0], box[1], box[2]
-    n0, n1, n2 = ncell[0], ncell[1], ncell[2]
-    for i in prange(n):
-        xi, yi, zi = xs[i, 0], xs[i, 1], xs[i, 2]
-        vx, vy, vz = vs[i, 0], vs[i, 1], vs[i, 2]
-        hi = Hs[i]
-        s0, k0 = _cell_range(_cell_of(xi, bx, n0), reach, n0)
-        s1, k1 = _cell_range(_cell_of(yi, by, n1), reach, n1)
-        s2, k2 = _cell_range(_cell_of(zi, bz, n2), reach, n2)
+def _tau_loop(x, v, m, H, box, start, end, nbr, kid, tau):
+    for i in prange(x.shape[0]):
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        hi = H[i]
         t0 = t1 = t2 = t3 = t4 = t5 = 0.0
-        for a in range(k0):
-            ca = (s0 + a) % n0
-            for b in range(k1):
-                cb = (s1 + b) % n1
-                for e in range(k2):
-                    c = (ca * n1 + cb) * n2 + (s2 + e) % n2
-                    for j in range(start[c], start[c + 1]):
-                        dx = minimum_image(xs[j, 0] - xi, bx)
-                        dy = minimum_image(xs[j, 1] - yi, by)
-                        dz = minimum_image(xs[j, 2] - zi, bz)
-                        r2 = dx * dx + dy * dy + dz * dz
-                        if r2 < hi * hi:
-                            w = kernel_w(kid, math.sqrt(r2), hi)
-                            p = implicit_sfs_pair(vs[j, 0] - vx, vs[j, 1] - vy, vs[j, 2] - vz,
-                                                  w, ms[j])
-                            t0 += p[0]
-                            t1 += p[1]
-                            t2 += p[2]
-                            t3 += p[3]
-                            t4 += p[4]
-                            t5 += p[5]
+        for k in range(start[i], end[i]):
+            j = nbr[k]
+            dx = minimum_image(x[j, 0] - xi, box[0])
+            dy = minimum_image(x[j, 1] - yi, box[1])
+            dz = minimum_image(x[j, 2] - zi, box[2])
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 < hi * hi:
+                w = kernel_w(kid, math.sqrt(r2), hi)
+                p = implicit_sfs_pair(v[j, 0] - vx, v[j, 1] - vy, v[j, 2] - vz, w, m[j])
+                t0 += p[0]
+                t1 += p[1]
+                t2 += p[2]
+                t3 += p[3]
+                t4 += p[4]
+                t5 += p[5]
         tau[i, 0] = t0
         tau[i, 1] = t1
         tau[i, 2] = t2
@@ -99,19 +86,16 @@ def _tau_loop(xs, vs, ms, Hs, start, box, ncell, reach, kid, tau):
 def implicit_sfs(x, v, m, H, box, kid):
     """tau_imp (N, 6) of eq. (4.6) with W(r_ij, H_i), H the kernel support radius."""
     box = np.asarray(box, dtype=np.float64)
-    H = np.asarray(H, dtype=np.float64)
+    x = np.ascontiguousarray(np.mod(np.asarray(x, np.float64), box))
+    H = np.ascontiguousarray(H, dtype=np.float64)
     hmax = float(H.max())
     if 2.0 * hmax >= box.min():
         raise ValueError(f"kernel support {hmax:.4g} exceeds half the box {box.min():.4g}")
-    ncell, reach = cell_layout(box, hmax)
-    grid = CellGrid(x, box, ncell)
-    o = grid.order
-    tau_s = np.zeros((len(o), 6))
-    _tau_loop(grid.xs, np.ascontiguousarray(np.asarray(v, np.float64)[o]),
-              np.ascontiguousarray(np.asarray(m, np.float64)[o]), np.ascontiguousarray(H[o]),
-              grid.start, box, grid.ncell, reach, int(kid), tau_s)
-    tau = np.empty_like(tau_s)
-    tau[o] = tau_s
+    nl = neighbour_list(x, H, box)
+    tau = np.zeros((x.shape[0], 6))
+    _tau_loop(x, np.ascontiguousarray(v, dtype=np.float64),
+              np.ascontiguousarray(m, dtype=np.float64), H, box, nl.start, nl.end, nl.nbr,
+              int(kid), tau)
     return tau
 
 

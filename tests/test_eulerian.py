@@ -2,7 +2,6 @@
 import math
 
 import numpy as np
-import pytest
 
 from sphles import Simulation
 from sphles.cases import make_initial_state

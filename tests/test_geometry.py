@@ -46,7 +46,7 @@ def _interior(sim):
 
 def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
     sim = _sim(cfg_factory, "case.n=14", "case.jitter=0.8", "case.seed=3")
-    st, f = sim.state, sim.fields
+    st = sim.state
     rng = np.random.default_rng(0)
     g_rho = rng.normal(size=3) * 0.01
     G = rng.normal(size=(3, 3))

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import prange
 
-from ..jit import loop
+from ..jit import loop, physics
 from ..kernels import kernel_w, kernel_w_dh, kernel_w_dw
 from ..physics.eos import barotropic_pressure
 from ..physics.flux import (FRAME_EULERIAN, eulerian_signal_velocity, pair_flux,
@@ -19,6 +19,15 @@ from ..physics.flux import (FRAME_EULERIAN, eulerian_signal_velocity, pair_flux,
 from ..physics.geometry import (effective_neighbour_number, face_area, minimum_image,
                                 mls_inverse, smoothing_length_update)
 from ..physics.gradients import gradient_limiter_factor, limiter_alpha, norm3
+
+
+@physics
+def separation(x, i, j, box):
+    """Minimum-image vector x_j - x_i and its squared length (antisymmetric bit for bit)."""
+    dx = minimum_image(x[j, 0] - x[i, 0], box[0])
+    dy = minimum_image(x[j, 1] - x[i, 1], box[1])
+    dz = minimum_image(x[j, 2] - x[i, 2], box[2])
+    return dx, dy, dz, dx * dx + dy * dy + dz * dz
 
 
 @loop
@@ -33,7 +42,6 @@ def solve_smoothing_lengths(x, box, start, end, nbr, H, Hs, n_out, kid, n_ngb, t
     n = x.shape[0]
     bad = np.zeros(n, dtype=np.int64)
     for i in prange(n):
-        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         h = min(H[i], Hs[i])
         lo = 0.0
         hi = -1.0
@@ -45,10 +53,7 @@ def solve_smoothing_lengths(x, box, start, end, nbr, H, Hs, n_out, kid, n_ngb, t
             dn = dw0
             for k in range(start[i], end[i]):
                 j = nbr[k]
-                dx = minimum_image(x[j, 0] - xi, box[0])
-                dy = minimum_image(x[j, 1] - yi, box[1])
-                dz = minimum_image(x[j, 2] - zi, box[2])
-                r2 = dx * dx + dy * dy + dz * dz
+                dx, dy, dz, r2 = separation(x, i, j, box)
                 if r2 < h * h:
                     w, dw = kernel_w_dh(kid, math.sqrt(r2), h)
                     nd += w
@@ -81,7 +86,6 @@ def gradients(x, box, start, end, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s
     """
     n = x.shape[0]
     for i in prange(n):
-        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         hi = H[i]
         ri = rho[i]
         ui, vi, wi = v[i, 0], v[i, 1], v[i, 2]
@@ -93,10 +97,7 @@ def gradients(x, box, start, end, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s
         rmax = rmin = umax = umin = vmax = vmin = wmax = wmin = 0.0
         for k in range(start[i], end[i]):
             j = nbr[k]
-            dx = minimum_image(x[j, 0] - xi, box[0])
-            dy = minimum_image(x[j, 1] - yi, box[1])
-            dz = minimum_image(x[j, 2] - zi, box[2])
-            r2 = dx * dx + dy * dy + dz * dz
+            dx, dy, dz, r2 = separation(x, i, j, box)
             hm = max(hi, H[j])
             if r2 >= hm * hm:
                 continue
@@ -194,10 +195,7 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
                 j = np.int64(nbr[k])
                 if j <= i:
                     continue
-                dx = minimum_image(x[j, 0] - x[i, 0], box[0])
-                dy = minimum_image(x[j, 1] - x[i, 1], box[1])
-                dz = minimum_image(x[j, 2] - x[i, 2], box[2])
-                r2 = dx * dx + dy * dy + dz * dz
+                dx, dy, dz, r2 = separation(x, i, j, box)
                 hm = max(hi, H[j])
                 if r2 >= hm * hm:
                     continue
@@ -252,15 +250,11 @@ def number_density_only(x, box, start, end, nbr, H, kid, n_out):
     """n_i = sum_j W(r_ij, H_i) for fixed H (Eulerian frame and diagnostics)."""
     n = x.shape[0]
     for i in prange(n):
-        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         h = H[i]
         nd = kernel_w(kid, 0.0, h)
         for k in range(start[i], end[i]):
             j = nbr[k]
-            dx = minimum_image(x[j, 0] - xi, box[0])
-            dy = minimum_image(x[j, 1] - yi, box[1])
-            dz = minimum_image(x[j, 2] - zi, box[2])
-            r2 = dx * dx + dy * dy + dz * dz
+            dx, dy, dz, r2 = separation(x, i, j, box)
             if r2 < h * h:
                 nd += kernel_w(kid, math.sqrt(r2), h)
         n_out[i] = nd
@@ -277,10 +271,7 @@ def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
             j = nbr[k]
             ia = np.int64(min(i, j))
             ib = np.int64(max(i, j))
-            dx = minimum_image(x[ib, 0] - x[ia, 0], box[0])
-            dy = minimum_image(x[ib, 1] - x[ia, 1], box[1])
-            dz = minimum_image(x[ib, 2] - x[ia, 2], box[2])
-            r2 = dx * dx + dy * dy + dz * dz
+            dx, dy, dz, r2 = separation(x, ia, ib, box)
             hm = max(H[ia], H[ib])
             ax = ay = az = 0.0
             if r2 < hm * hm:
@@ -319,11 +310,9 @@ def count_interacting(x, box, start, end, nbr, H):
         c = 0
         for k in range(start[i], end[i]):
             j = nbr[k]
-            dx = minimum_image(x[j, 0] - x[i, 0], box[0])
-            dy = minimum_image(x[j, 1] - x[i, 1], box[1])
-            dz = minimum_image(x[j, 2] - x[i, 2], box[2])
+            _, _, _, r2 = separation(x, i, j, box)
             hm = max(H[i], H[j])
-            if dx * dx + dy * dy + dz * dz < hm * hm:
+            if r2 < hm * hm:
                 c += 1
         cnt[i] = c
     return cnt.sum()

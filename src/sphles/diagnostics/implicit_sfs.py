@@ -22,7 +22,7 @@ from numba import prange
 from ..jit import loop, physics
 from ..kernels import kernel_w
 from ..neighbours import neighbour_list
-from ..physics.geometry import minimum_image
+from ..backends.cpu import separation
 
 #: Names of the six stored components.
 COMPONENTS = ("xx", "xy", "xz", "yy", "yz", "zz")
@@ -56,16 +56,12 @@ def r_index(tau_norm, rho, v2):
 @loop
 def _tau_loop(x, v, m, H, box, start, end, nbr, kid, tau):
     for i in prange(x.shape[0]):
-        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
         hi = H[i]
         t0 = t1 = t2 = t3 = t4 = t5 = 0.0
         for k in range(start[i], end[i]):
             j = nbr[k]
-            dx = minimum_image(x[j, 0] - xi, box[0])
-            dy = minimum_image(x[j, 1] - yi, box[1])
-            dz = minimum_image(x[j, 2] - zi, box[2])
-            r2 = dx * dx + dy * dy + dz * dz
+            _, _, _, r2 = separation(x, i, j, box)
             if r2 < hi * hi:
                 w = kernel_w(kid, math.sqrt(r2), hi)
                 p = implicit_sfs_pair(v[j, 0] - vx, v[j, 1] - vy, v[j, 2] - vz, w, m[j])

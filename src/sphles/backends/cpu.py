@@ -246,21 +246,6 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
 
 
 @loop
-def number_density_only(x, box, start, end, nbr, H, kid, n_out):
-    """n_i = sum_j W(r_ij, H_i) for fixed H (Eulerian frame and diagnostics)."""
-    n = x.shape[0]
-    for i in prange(n):
-        h = H[i]
-        nd = kernel_w(kid, 0.0, h)
-        for k in range(start[i], end[i]):
-            j = nbr[k]
-            dx, dy, dz, r2 = separation(x, i, j, box)
-            if r2 < h * h:
-                nd += kernel_w(kid, math.sqrt(r2), h)
-        n_out[i] = nd
-
-
-@loop
 def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
     """A_ij for every neighbour-list entry (out has shape (len(nbr), 3)), computed as the
     force loop does: for the ordered pair (a, b), a < b, and negated on b's side; zero for

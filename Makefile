@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(VENV)/bin/sphles run examples/taylor_green_small.toml --force
+	$(VENV)/bin/sphles analyze runs/taylor_green_small
+	$(VENV)/bin/sphles plot runs/taylor_green_small --time 14 --slices R -o runs/taylor_green_small/figures/energy.png
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

@@ -9,7 +9,7 @@ compares with GIZMO's MFM (about 1.3 s per step for this case on a 2-core machin
 import argparse
 import sys
 
-from sphles.bench import bench_case, main as bench_main
+from sphles.bench import run_and_report
 
 GIZMO_SECONDS_PER_STEP_32 = 1.3
 
@@ -23,9 +23,11 @@ if __name__ == "__main__":
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--json")
     args = p.parse_args()
-    bench_main(args)
-    if 32 in args.n:
-        r = bench_case(32, args.n_ngb, args.precision, max(args.threads), args.steps, 1)
-        print(f"\nGIZMO MFM 32^3: {GIZMO_SECONDS_PER_STEP_32} s/step -> sphles is "
+    results = run_and_report(args)
+    ours = [c for c in results["cases"] if c["n"] == 32]
+    if ours:
+        r = max(ours, key=lambda c: c["threads"])   # the measured case, not a rerun
+        print(f"\nGIZMO MFM 32^3: {GIZMO_SECONDS_PER_STEP_32} s/step -> sphles "
+              f"({r['threads']} threads) is "
               f"{GIZMO_SECONDS_PER_STEP_32 / r['seconds_per_step']:.2f}x faster")
     sys.exit(0)

@@ -86,6 +86,13 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
 
 
 def main(args):
+    """``sphles bench``: run, print and (with --json) write the cases; exit code 0."""
+    run_and_report(args)
+    return 0
+
+
+def run_and_report(args):
+    """Run every (n, threads) case of ``args``, print the table, return the results dict."""
     results = {"machine": machine_description(), "cases": []}
     print(f"machine: {results['machine']}")
     threads = args.threads if isinstance(args.threads, list) else [args.threads]
@@ -121,4 +128,4 @@ def main(args):
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)
         print(f"json: {args.json}")
-    return 0
+    return results

@@ -179,9 +179,9 @@ class Simulation:
             if np.all(st.H * 1.02 < cap):
                 self._cap = cap.astype(st.H.dtype)
                 return
-        R = (st.H * (1.0 + self.cfg.scheme.neighbour_skin)).astype(st.H.dtype)
-        self._sort(float(R.max()))
-        self._build_neighbours(st.H * (1.0 + self.cfg.scheme.neighbour_skin))
+        skin = 1.0 + self.cfg.scheme.neighbour_skin
+        self._sort(float(st.H.max()) * skin)
+        self._build_neighbours(st.H * skin)
 
     def evaluate(self, v_eval, m_eval=None):
         """Recompute H, densities, gradients and accelerations at the current positions with

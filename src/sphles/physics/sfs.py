@@ -82,14 +82,19 @@ def sigma_viscosity(J, rho, delta, C):
 
 
 @physics
-def strain_rate_norm(J):
-    """|S| = sqrt(2 S:S), S the symmetric part of J."""
+def strain_rate_squared(J):
+    """S:S, S the symmetric part of J."""
     j0, j1, j2, j3, j4, j5, j6, j7, j8 = J
     s01 = 0.5 * (j1 + j3)
     s02 = 0.5 * (j2 + j6)
     s12 = 0.5 * (j5 + j7)
-    ss = j0 * j0 + j4 * j4 + j8 * j8 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
-    return math.sqrt(2.0 * ss)
+    return j0 * j0 + j4 * j4 + j8 * j8 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+
+
+@physics
+def strain_rate_norm(J):
+    """|S| = sqrt(2 S:S), S the symmetric part of J."""
+    return math.sqrt(2.0 * strain_rate_squared(J))
 
 
 @physics
@@ -123,10 +128,7 @@ def wale_viscosity(J, rho, delta, C):
     d02 = 0.5 * (q2 + q6)
     d12 = 0.5 * (q5 + q7)
     sdsd = d00 * d00 + d11 * d11 + d22 * d22 + 2.0 * (d01 * d01 + d02 * d02 + d12 * d12)
-    s01 = 0.5 * (j1 + j3)
-    s02 = 0.5 * (j2 + j6)
-    s12 = 0.5 * (j5 + j7)
-    ss = j0 * j0 + j4 * j4 + j8 * j8 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+    ss = strain_rate_squared(J)
     den = ss ** 2.5 + sdsd ** 1.25
     if not (den > 0.0):
         return 0.0

@@ -55,8 +55,9 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
     nl = sim.neighbours
     B = np.zeros((st.n, 6)); kap = np.zeros(st.n); gr = np.zeros((st.n, 3))
     gp = np.zeros((st.n, 3)); J = np.zeros((st.n, 9))
-    cpu.gradients(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, rho, v, sim.kid, 5.0, 1e-12, 1.0, 1.0,
-                  B, kap, gr, gp, J)
+    prm = sim.params._replace(c_s=5.0, alpha_factor=1e-12, s_v=1.0, s_p=1.0)
+    cpu.gradient_loop(st.x, sim.backend.box, nl.start, nl.end, nl.nbr, st.H, rho, v, prm,
+                      B, kap, gr, gp, J)
     inside = _interior(sim)
     assert inside.sum() > 20
     assert np.max(np.abs(gr[inside] - g_rho)) < 1e-12
@@ -68,7 +69,7 @@ def _face_areas(sim):
     st, f = sim.state, sim.fields
     nl = sim.neighbours
     A = np.zeros((len(nl.nbr), 3))
-    cpu.face_areas(st.x, sim.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
+    cpu.face_areas(st.x, sim.backend.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
     return nl, A
 
 

@@ -33,20 +33,12 @@ def machine_description():
 
 def interacting_pairs(sim):
     """Ordered pairs (i, j) with r_ij < max(H_i, H_j) in the current list."""
-    from .backends import cpu
-    nl = sim.neighbours
-    return int(cpu.count_interacting(sim.state.x, sim.box, nl.start, nl.end, nl.nbr,
-                                     sim.state.H))
+    return sim.backend.interacting_pairs()
 
 
 def simulation_bytes(sim):
-    """Bytes held in the simulation's per-particle arrays (state, fields, buffers, list)."""
-    arrays = [sim.state.x, sim.state.v, sim.state.m, sim.state.H, sim.state.ids, sim.acc,
-              sim.force, sim.mdot, sim._fbuf, sim._vbuf, sim._R, sim._x_built, sim._cap]
-    arrays += list(sim.fields.values())
-    nl = sim.neighbours
-    arrays += [nl.start, nl.end, nl.nbr]
-    return int(sum(a.nbytes for a in arrays))
+    """Bytes held in the backend's per-particle arrays (fields, buffers, neighbour data)."""
+    return sim.backend.array_bytes()
 
 
 def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=3,

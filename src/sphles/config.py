@@ -144,7 +144,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                              "config"),
         "snapshot_times": Option(list, [], "times at which HDF5 snapshots are written (one is "
                                  "always written at the end)", check=_snapshot_list),
-        "backend": Option(str, "cpu", "compute backend", choices=("cpu",)),
+        "backend": Option(str, "cpu", "compute backend: cpu (numba threads) or cuda (one NVIDIA "
+                          "GPU through numba-cuda; pip install -e .[cuda]; under "
+                          "NUMBA_ENABLE_CUDASIM=1 the CUDA simulator runs it on the CPU)",
+                          choices=("cpu", "cuda")),
         "precision": Option(str, "float64", "floating-point precision of particle arrays",
                             choices=("float64", "float32")),
         "series_interval": Option(int, 1, "write a row of series.csv every this many steps",

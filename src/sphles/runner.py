@@ -35,7 +35,16 @@ class Interrupted(Exception):
 def check_state(sim, dt0):
     """Raise SimulationError naming time, step, particle and quantity if the state is not
     finite, leaves the configured density/pressure band, or the time step collapsed."""
-    st, f, run = sim.state, sim.fields, sim.cfg.run
+    run, fl, s = sim.cfg.run, sim.cfg.fluid, sim.summary
+    lo, hi = (b * fl.rho_ref for b in run.density_band)
+    p_lo = fl.p_ref + fl.c_s ** 2 * (s["rho_min"] - fl.rho_ref)
+    p_hi = fl.p_ref + fl.c_s ** 2 * (s["rho_max"] - fl.rho_ref)
+    if (s["non_finite"] == 0 and lo <= s["rho_min"] and s["rho_max"] <= hi
+            and (not run.pressure_band
+                 or (run.pressure_band[0] <= p_lo and p_hi <= run.pressure_band[1]))
+            and sim.dt > run.dt_collapse * dt0):
+        return          # the reduction says all is well: no fields copied to the host
+    st, f = sim.state, sim.fields
     where = f"t = {sim.t:.6g}, step {sim.step_count}"
     for name, arr in (("position", st.x), ("velocity", st.v), ("acceleration", sim.acc),
                       ("density", f["rho"]), ("smoothing length", st.H)):
@@ -44,8 +53,6 @@ def check_state(sim, dt0):
             i = int(np.argmax(bad))
             raise SimulationError(f"{where}: non-finite {name} at particle id "
                                   f"{int(st.ids[i])}")
-    fl = sim.cfg.fluid
-    lo, hi = (b * fl.rho_ref for b in run.density_band)
     rho = f["rho"]
     for i, what in ((int(np.argmin(rho)), "below"), (int(np.argmax(rho)), "above")):
         if not lo <= rho[i] <= hi:

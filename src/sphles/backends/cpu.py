@@ -1,156 +1,102 @@
-"""Numba CPU backend: parallel gather loops (prange over particles) over the physics functions.
+"""Numba CPU backend: parallel loops (prange over particles) over the passes of
+:mod:`sphles.physics.passes`, with a Verlet neighbour list.
 
-Per-particle passes (H solve, gradients) gather: each particle loops over its own
-neighbours and writes only its own outputs.  The force pass evaluates each pair once, for
-the lower index, and scatters +F / -F into per-chunk buffers (see ``forces``).  No atomics;
-results do not depend on the thread count.  Pair fluxes are evaluated with the operands
-ordered by particle index, so the pair momentum exchange is antisymmetric bit for bit.
+Per-particle passes gather: each particle loops over its own neighbours and writes only its
+own outputs.  The force pass evaluates each pair once, for the lower index, and scatters
++F / -F into per-chunk buffers (see ``force_loop``).  No atomics; results do not depend on the
+thread count.  Every pair flux is evaluated with its operands ordered by particle id (as on
+every backend), so the pair's exchange is one computation and antisymmetric bit for bit.
 """
-import math
+from __future__ import annotations
 
+import time
+
+import numba
 import numpy as np
 from numba import prange
 
-from ..jit import loop, physics
-from ..kernels import kernel_w, kernel_w_dh, kernel_w_dw
-from ..physics.eos import barotropic_pressure
-from ..physics.flux import (FRAME_EULERIAN, eulerian_signal_velocity, pair_flux,
-                            signal_velocity)
-from ..physics.geometry import (effective_neighbour_number, face_area, minimum_image,
-                                mls_inverse, smoothing_length_update)
-from ..physics.gradients import gradient_limiter_factor, limiter_alpha, norm3
+from .. import neighbours as nb
+from ..jit import loop
+from ..kernels import kernel_w_dw
+from ..physics.geometry import face_area
+from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
+                              density_pair, displacement_squared, drift, eulerian_correct, eulerian_predict,
+                              face_state, filter_width, force_finish, force_pair,
+                              gradient_finish, gradient_init, gradient_pair, kick,
+                              particle_timestep, particle_volume, row3, row6, row9,
+                              separation, summary_terms)
+from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
+                      lattice_smoothing_length)
+from .base import Backend, NeighbourRadiusError
+
+# separation is re-exported for the diagnostics that walk the list themselves.
+__all__ = ["CPUBackend", "separation"]
 
 
-@physics
-def separation(x, i, j, box):
-    """Minimum-image vector x_j - x_i and its squared length (antisymmetric bit for bit)."""
-    dx = minimum_image(x[j, 0] - x[i, 0], box[0])
-    dy = minimum_image(x[j, 1] - x[i, 1], box[1])
-    dz = minimum_image(x[j, 2] - x[i, 2], box[2])
-    return dx, dy, dz, dx * dx + dy * dy + dz * dz
-
-
+# -- loops -------------------------------------------------------------------------------------
 @loop
-def solve_smoothing_lengths(x, box, start, end, nbr, H, Hs, n_out, kid, n_ngb, tol, max_iter):
-    """Solve (4 pi/3) H_i^3 n_i = N_ngb per particle (METHOD.md section 1) in place.
-
-    H holds the initial guess and receives the solution, n_out the number density
-    n_i = sum_j W(r_ij, H_i) (self included).  H is capped at the search radius Hs.
-    Returns the number of particles that did not converge within Hs (they need a larger
-    search radius) or within max_iter iterations.
-    """
+def density_loop(x, box, start, end, nbr, H, Hcap, n_out, prm):
+    """H solve of every particle in place (pass 'density'); returns the number of particles
+    whose solution lies beyond their search radius or that did not converge."""
     n = x.shape[0]
     bad = np.zeros(n, dtype=np.int64)
     for i in prange(n):
-        h = min(H[i], Hs[i])
+        h = min(H[i], Hcap[i])
         lo = 0.0
         hi = -1.0
-        nd = 0.0
-        ok = False
-        for it in range(max_iter):
-            w0, dw0 = kernel_w_dh(kid, 0.0, h)
-            nd = w0
-            dn = dw0
+        acc = (0.0, 0.0)
+        status = H_ITERATE
+        for it in range(prm.h_max_iter):
+            acc = density_init(prm.kid, h)
             for k in range(start[i], end[i]):
-                j = nbr[k]
-                dx, dy, dz, r2 = separation(x, i, j, box)
-                if r2 < h * h:
-                    w, dw = kernel_w_dh(kid, math.sqrt(r2), h)
-                    nd += w
-                    dn += dw
-            err = effective_neighbour_number(h, nd) - n_ngb
-            if abs(err) <= tol:
-                ok = True
+                _, _, _, r2 = separation(x, i, nbr[k], box)
+                acc = density_pair(acc, prm.kid, r2, h)
+            h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i], prm.n_ngb, prm.h_tol)
+            if status != H_ITERATE:
                 break
-            hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi)
-            if hn > Hs[i]:
-                if h >= Hs[i]:
-                    break  # needs a larger search radius
-                hn = Hs[i]
-            h = hn
         H[i] = h
-        n_out[i] = nd
-        if not ok:
+        n_out[i] = acc[0]
+        if status != H_CONVERGED:
             bad[i] = 1
     return bad.sum()
 
 
 @loop
-def gradients(x, box, start, end, nbr, H, rho, v, kid, c_s, alpha_factor, s_v, s_p,
-              B_out, kappa_out, grho_out, gp_out, J_out):
-    """MLS matrix B_i, its condition number, and limited gradients of rho, p and v.
+def volume_loop(m, n, rho, vol):
+    for i in prange(m.shape[0]):
+        rho[i], vol[i] = particle_volume(m[i], n[i])
 
-    grad f_i = B_i sum_{r<H_i} W(r, H_i) x_ij (f_j - f_i) (METHOD.md section 3); the
-    per-particle limiter uses the extremes of f_j - f_i over r < max(H_i, H_j).  The pressure
-    gradient is c_s^2 grad rho (barotropic EOS), limited with its own constant s_p.
-    """
-    n = x.shape[0]
-    for i in prange(n):
+
+@loop
+def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J):
+    """Pass 'gradients': B_i, kappa_i and the limited gradients of rho, p and v."""
+    for i in prange(x.shape[0]):
         hi = H[i]
-        ri = rho[i]
-        ui, vi, wi = v[i, 0], v[i, 1], v[i, 2]
-        e0 = e1 = e2 = e3 = e4 = e5 = 0.0
-        sr0 = sr1 = sr2 = 0.0
-        su0 = su1 = su2 = 0.0
-        sv0 = sv1 = sv2 = 0.0
-        sw0 = sw1 = sw2 = 0.0
-        rmax = rmin = umax = umin = vmax = vmin = wmax = wmin = 0.0
+        fi = (rho[i], v[i, 0], v[i, 1], v[i, 2])
+        acc = gradient_init()
         for k in range(start[i], end[i]):
             j = nbr[k]
             dx, dy, dz, r2 = separation(x, i, j, box)
-            hm = max(hi, H[j])
-            if r2 >= hm * hm:
-                continue
-            dr = rho[j] - ri
-            du = v[j, 0] - ui
-            dv = v[j, 1] - vi
-            dw = v[j, 2] - wi
-            rmax = max(rmax, dr); rmin = min(rmin, dr)
-            umax = max(umax, du); umin = min(umin, du)
-            vmax = max(vmax, dv); vmin = min(vmin, dv)
-            wmax = max(wmax, dw); wmin = min(wmin, dw)
-            if r2 < hi * hi:
-                wk = kernel_w(kid, math.sqrt(r2), hi)
-                wx = wk * dx
-                wy = wk * dy
-                wz = wk * dz
-                e0 += wx * dx; e1 += wx * dy; e2 += wx * dz
-                e3 += wy * dy; e4 += wy * dz; e5 += wz * dz
-                sr0 += wx * dr; sr1 += wy * dr; sr2 += wz * dr
-                su0 += wx * du; su1 += wy * du; su2 += wz * du
-                sv0 += wx * dv; sv1 += wy * dv; sv2 += wz * dv
-                sw0 += wx * dw; sw1 += wy * dw; sw2 += wz * dw
-        Bm, kappa = mls_inverse((e0, e1, e2, e3, e4, e5))
-        alpha = limiter_alpha(kappa, alpha_factor)
+            acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
+                                (rho[j], v[j, 0], v[j, 1], v[j, 2]))
+        Bm, kap, gr, gpi, Ji = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p,
+                                               prm.c_s)
         for c in range(6):
-            B_out[i, c] = Bm[c]
-        kappa_out[i] = kappa
-        # rho
-        g0 = Bm[0] * sr0 + Bm[1] * sr1 + Bm[2] * sr2
-        g1 = Bm[1] * sr0 + Bm[3] * sr1 + Bm[4] * sr2
-        g2 = Bm[2] * sr0 + Bm[4] * sr1 + Bm[5] * sr2
-        gn = norm3(g0, g1, g2)
-        br = gradient_limiter_factor(gn, rmax, rmin, hi, alpha, 0.0)
-        bp = gradient_limiter_factor(gn, rmax, rmin, hi, alpha, s_p)
-        c2 = c_s * c_s
-        grho_out[i, 0] = br * g0; grho_out[i, 1] = br * g1; grho_out[i, 2] = br * g2
-        gp_out[i, 0] = bp * c2 * g0; gp_out[i, 1] = bp * c2 * g1; gp_out[i, 2] = bp * c2 * g2
-        # velocity rows
-        g0 = Bm[0] * su0 + Bm[1] * su1 + Bm[2] * su2
-        g1 = Bm[1] * su0 + Bm[3] * su1 + Bm[4] * su2
-        g2 = Bm[2] * su0 + Bm[4] * su1 + Bm[5] * su2
-        b = gradient_limiter_factor(norm3(g0, g1, g2), umax, umin, hi, alpha, s_v)
-        J_out[i, 0] = b * g0; J_out[i, 1] = b * g1; J_out[i, 2] = b * g2
-        g0 = Bm[0] * sv0 + Bm[1] * sv1 + Bm[2] * sv2
-        g1 = Bm[1] * sv0 + Bm[3] * sv1 + Bm[4] * sv2
-        g2 = Bm[2] * sv0 + Bm[4] * sv1 + Bm[5] * sv2
-        b = gradient_limiter_factor(norm3(g0, g1, g2), vmax, vmin, hi, alpha, s_v)
-        J_out[i, 3] = b * g0; J_out[i, 4] = b * g1; J_out[i, 5] = b * g2
-        g0 = Bm[0] * sw0 + Bm[1] * sw1 + Bm[2] * sw2
-        g1 = Bm[1] * sw0 + Bm[3] * sw1 + Bm[4] * sw2
-        g2 = Bm[2] * sw0 + Bm[4] * sw1 + Bm[5] * sw2
-        b = gradient_limiter_factor(norm3(g0, g1, g2), wmax, wmin, hi, alpha, s_v)
-        J_out[i, 6] = b * g0; J_out[i, 7] = b * g1; J_out[i, 8] = b * g2
+            B[i, c] = Bm[c]
+        kappa[i] = kap
+        for c in range(3):
+            grho[i, c] = gr[c]
+            gp[i, c] = gpi[c]
+        for c in range(9):
+            J[i, c] = Ji[c]
+
+
+@loop
+def eddy_viscosity_loop(J, rho, H, prm, model, out):
+    """Pass 'eddy_viscosity': eta_SFS_i = model(J_i, rho_i, Delta_i, C)."""
+    for i in prange(J.shape[0]):
+        out[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width),
+                       prm.sfs_constant)
 
 
 #: Fixed number of particle chunks of the force pass.  Each chunk accumulates into its own
@@ -160,55 +106,45 @@ FORCE_CHUNKS = 8
 
 
 @loop
-def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid,
-           rho_ref, p_ref, c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame,
-           fbuf, vbuf, force_out, vsig_out, dm_out):
-    """Total MFM force on every particle (paper eq. 4.2), its mass change rate (Eulerian
-    frame; zero in the Lagrangian frame) and its largest signal velocity.
+def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, prm,
+               fbuf, vbuf, force, vsig, mdot, acc):
+    """Pass 'forces': F_i, dm_i/dt, v_sig,i and dv_i/dt = F_i / m_i.
 
-    Each pair with r < max(H_i, H_j) is evaluated once, by its lower index i < j, and its
-    flux added to i and subtracted from j (exact antisymmetry, half the work of a gather).
-    fbuf (FORCE_CHUNKS, N, 4: mass, momentum) and vbuf (FORCE_CHUNKS, N) are scratch
-    buffers.
+    Each list entry j > i is evaluated once and its flux added to i and subtracted from j
+    (half the work of a gather).  fbuf (FORCE_CHUNKS, N, 4) and vbuf (FORCE_CHUNKS, N) are
+    scratch buffers.
     """
     n = x.shape[0]
     T = fbuf.shape[0]
+    c2 = 2.0 * prm.c_s
     for c in prange(T):
         for i in range(n):
             fbuf[c, i, 0] = 0.0
             fbuf[c, i, 1] = 0.0
             fbuf[c, i, 2] = 0.0
             fbuf[c, i, 3] = 0.0
-            vbuf[c, i] = 2.0 * c_s
+            vbuf[c, i] = c2
         for i in range(c * n // T, (c + 1) * n // T):
-            hi = H[i]
-            Pa = (vol[i], hi, rho[i], barotropic_pressure(rho[i], rho_ref, p_ref, c_s),
-                  v[i, 0], v[i, 1], v[i, 2])
-            Ba = (B[i, 0], B[i, 1], B[i, 2], B[i, 3], B[i, 4], B[i, 5])
-            gra = (grho[i, 0], grho[i, 1], grho[i, 2])
-            gpa = (gp[i, 0], gp[i, 1], gp[i, 2])
-            Ja = (J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6], J[i, 7],
-                  J[i, 8])
+            Si = face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
+                            prm.c_s)
+            idi = ids[i]
             fm = fx = fy = fz = 0.0
-            vs = 2.0 * c_s
+            vs = c2
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
                 if j <= i:
                     continue
                 dx, dy, dz, r2 = separation(x, i, j, box)
-                hm = max(hi, H[j])
-                if r2 >= hm * hm:
-                    continue
-                r = math.sqrt(r2)
-                Fm, Fx, Fy, Fz = pair_flux(
-                    dx, dy, dz, r, kid, Pa, Ba, gra, gpa, Ja, eta_sfs[i],
-                    (vol[j], H[j], rho[j], barotropic_pressure(rho[j], rho_ref, p_ref, c_s),
-                     v[j, 0], v[j, 1], v[j, 2]),
-                    (B[j, 0], B[j, 1], B[j, 2], B[j, 3], B[j, 4], B[j, 5]),
-                    (grho[j, 0], grho[j, 1], grho[j, 2]), (gp[j, 0], gp[j, 1], gp[j, 2]),
-                    (J[j, 0], J[j, 1], J[j, 2], J[j, 3], J[j, 4], J[j, 5], J[j, 6], J[j, 7],
-                     J[j, 8]),
-                    eta_sfs[j], c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame)
+                Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
+                                prm.p_ref, prm.c_s)
+                if idi < ids[j]:
+                    Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                else:
+                    Fm, Fx, Fy, Fz, w = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
+                    Fm = -Fm
+                    Fx = -Fx
+                    Fy = -Fy
+                    Fz = -Fz
                 fx += Fx
                 fy += Fy
                 fz += Fz
@@ -217,11 +153,6 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
                 fbuf[c, j, 1] -= Fy
                 fbuf[c, j, 2] -= Fz
                 fbuf[c, j, 3] -= Fm
-                w = signal_velocity(dx, dy, dz, r, v[j, 0] - v[i, 0], v[j, 1] - v[i, 1],
-                                    v[j, 2] - v[i, 2], c_s)
-                if frame == FRAME_EULERIAN:
-                    w = max(w, eulerian_signal_velocity(v[i, 0], v[i, 1], v[i, 2],
-                                                        v[j, 0], v[j, 1], v[j, 2], c_s))
                 vs = max(vs, w)
                 vbuf[c, j] = max(vbuf[c, j], w)
             fbuf[c, i, 0] += fx
@@ -238,18 +169,90 @@ def forces(x, box, start, end, nbr, H, vol, rho, v, B, grho, gp, J, eta_sfs, kid
             sz += fbuf[c, i, 2]
             sm += fbuf[c, i, 3]
             vm = max(vm, vbuf[c, i])
-        force_out[i, 0] = sx
-        force_out[i, 1] = sy
-        force_out[i, 2] = sz
-        dm_out[i] = sm
-        vsig_out[i] = vm
+        force[i, 0] = sx
+        force[i, 1] = sy
+        force[i, 2] = sz
+        mdot[i] = sm
+        vsig[i] = vm
+        acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(sx, sy, sz, m[i])
+
+
+@loop
+def kick_loop(v, a, h, out):
+    for i in prange(v.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = kick(row3(v, i), row3(a, i), h)
+
+
+@loop
+def drift_loop(x, v, dt, box):
+    for i in prange(x.shape[0]):
+        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), dt, box)
+
+
+@loop
+def eulerian_predict_loop(m, v, F, mdot, dt, m_pred, v_pred, m_half, P_half):
+    for i in prange(m.shape[0]):
+        mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], dt)
+        m_pred[i] = mp
+        m_half[i] = mh
+        for c in range(3):
+            v_pred[i, c] = vp[c]
+            P_half[i, c] = Ph[c]
+
+
+@loop
+def eulerian_correct_loop(m_half, P_half, F, mdot, dt, m, v, a):
+    for i in prange(m.shape[0]):
+        mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], dt)
+        m[i] = mi
+        for c in range(3):
+            v[i, c] = vi[c]
+            a[i, c] = ai[c]
+
+
+#: Fixed number of chunks of the summary reduction (deterministic for any thread count).
+SUMMARY_CHUNKS = 16
+
+
+@loop
+def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins, maxs):
+    """Per-chunk sums, minima and maxima of physics.passes.summary_terms (chunk c in row c)."""
+    n = m.shape[0]
+    T = sums.shape[0]
+    for c in prange(T):
+        for q in range(sums.shape[1]):
+            sums[c, q] = 0.0
+        for q in range(mins.shape[1]):
+            mins[c, q] = np.inf
+        for q in range(maxs.shape[1]):
+            maxs[c, q] = -np.inf
+        for i in range(c * n // T, (c + 1) * n // T):
+            dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
+            s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
+                                      vol[i], kappa[i], row9(J, i), eta_sfs[i], dt)
+            for q in range(len(s)):
+                sums[c, q] += s[q]
+            for q in range(len(lo)):
+                mins[c, q] = min(mins[c, q], lo[q])
+            for q in range(len(hi)):
+                maxs[c, q] = max(maxs[c, q], hi[q])
+
+
+@loop
+def max_displacement(x, x_built, box):
+    """Largest minimum-image distance |x_i - x_built,i| since the list was built."""
+    n = x.shape[0]
+    d = np.zeros(n, dtype=np.float64)
+    for i in prange(n):
+        d[i] = displacement_squared(x, x_built, i, box)
+    return np.sqrt(d.max()) if n else 0.0
 
 
 @loop
 def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
     """A_ij for every neighbour-list entry (out has shape (len(nbr), 3)), computed as the
     force loop does: for the ordered pair (a, b), a < b, and negated on b's side; zero for
-    entries with r >= max(H_i, H_j)."""
+    entries with r >= max(H_i, H_j).  A diagnostic for tests."""
     n = x.shape[0]
     for i in prange(n):
         for k in range(start[i], end[i]):
@@ -260,30 +263,21 @@ def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
             hm = max(H[ia], H[ib])
             ax = ay = az = 0.0
             if r2 < hm * hm:
-                r = math.sqrt(r2)
+                r = np.sqrt(r2)
                 Wa = dWa = Wb = dWb = 0.0
                 if r < H[ia]:
                     Wa, dWa = kernel_w_dw(kid, r, H[ia])
                 if r < H[ib]:
                     Wb, dWb = kernel_w_dw(kid, r, H[ib])
-                ax, ay, az = face_area(dx, dy, dz, r, vol[ia], Wa, dWa,
-                                       (B[ia, 0], B[ia, 1], B[ia, 2], B[ia, 3], B[ia, 4], B[ia, 5]),
-                                       vol[ib], Wb, dWb,
-                                       (B[ib, 0], B[ib, 1], B[ib, 2], B[ib, 3], B[ib, 4], B[ib, 5]))
+                ax, ay, az = face_area(dx, dy, dz, r, vol[ia], Wa, dWa, row6(B, ia),
+                                       vol[ib], Wb, dWb, row6(B, ib))
                 if ia != i:
-                    ax = -ax; ay = -ay; az = -az
+                    ax = -ax
+                    ay = -ay
+                    az = -az
             out[k, 0] = ax
             out[k, 1] = ay
             out[k, 2] = az
-
-
-@loop
-def eddy_viscosities(J, rho, H, filter_width, C, model, out):
-    """eta_SFS_i = model(J_i, rho_i, Delta_i, C) with Delta_i = filter_width * 2 H_i."""
-    n = J.shape[0]
-    for i in prange(n):
-        out[i] = model((J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6],
-                        J[i, 7], J[i, 8]), rho[i], filter_width * 2.0 * H[i], C)
 
 
 @loop
@@ -301,3 +295,190 @@ def count_interacting(x, box, start, end, nbr, H):
                 c += 1
         cnt[i] = c
     return cnt.sum()
+
+
+# -- the backend ---------------------------------------------------------------------------------
+class CPUBackend(Backend):
+    """Fields are numpy arrays in particle (cell) order; a Verlet list with skin."""
+
+    name = "cpu"
+
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0):
+        super().__init__(params, box, n, dtype, skin, sfs_function)
+        numba.set_num_threads(min(threads or numba.config.NUMBA_NUM_THREADS,
+                                  numba.config.NUMBA_NUM_THREADS))
+        self.f = {f.name: np.zeros(f.shape(n), np.int64 if f.kind == "int" else dtype)
+                  for f in FIELDS}
+        self._fbuf = np.zeros((FORCE_CHUNKS, n, 4), dtype)
+        self._vbuf = np.zeros((FORCE_CHUNKS, n), dtype)
+        self.neighbours = None
+        self.list_builds = 0
+        self._max_row = 0
+        self._R = self._x_built = self._cap = None
+
+    # -- data ----------------------------------------------------------------------------------
+    def upload(self, arrays):
+        for k, a in arrays.items():
+            self.f[k][...] = a
+
+    def to_host(self, names):
+        return {k: self.f[k] for k in names}
+
+    def array_bytes(self):
+        arrays = list(self.f.values()) + [self._fbuf, self._vbuf, self._R, self._x_built,
+                                          self._cap]
+        nl = self.neighbours
+        if nl is not None:
+            arrays += [nl.start, nl.end, nl.nbr]
+        return int(sum(a.nbytes for a in arrays if a is not None))
+
+    # -- neighbours ------------------------------------------------------------------------------
+    def initial_smoothing_length(self):
+        H = self.f["H"]
+        if not np.all(H > 0):
+            H[:] = lattice_smoothing_length(self.box_array, self.n, self.params.n_ngb)
+
+    def neighbour_state(self):
+        return {"R": self._R, "x_built": self._x_built, "list_builds": self.list_builds}
+
+    def restore_neighbours(self, state):
+        """Rebuild the list exactly as it was built (same radii, same build positions), so
+        a resumed run continues bit for bit; without them (a checkpoint of another backend)
+        re-sort and build afresh."""
+        if state.get("R") is None or state.get("x_built") is None:
+            self.update_neighbours(force=True)
+            return
+        x_now = self.f["x"].copy()
+        self.f["x"][...] = state["x_built"]
+        self._build(np.array(state["R"], dtype=self.dtype))
+        self.f["x"][...] = x_now
+        self.list_builds = int(state.get("list_builds", self.list_builds))
+
+    def _sort(self, hmax):
+        """Re-sort particles into cell order (Morton curve of the cell grid)."""
+        x = self.f["x"]
+        ncell, _ = nb.cell_layout(self.box_array, hmax)
+        cid = nb.cell_indices(x, self.box_array.astype(x.dtype), ncell)
+        cid = nb.morton_cell_rank(ncell)[cid]
+        order, _ = nb.counting_sort(cid, int(np.prod(ncell)))
+        for k in SORTED_FIELDS:
+            self.f[k] = np.ascontiguousarray(self.f[k][order])
+
+    def _build(self, R):
+        x = self.f["x"]
+        hmax = float(R.max())
+        if 2.0 * hmax >= self.box_array.min():
+            raise NeighbourRadiusError(hmax, self.box_array.min())
+        t0 = time.perf_counter()
+        cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
+        self.neighbours = nb.neighbour_list(x, R, self.box_array, cap)
+        nl = self.neighbours
+        self._max_row = int(np.max(nl.end - nl.start, initial=0))
+        self._R = R
+        self._x_built = x.copy()
+        self._cap = R.copy()
+        self.list_builds += 1
+        self.add_time("neighbours", time.perf_counter() - t0)
+
+    def update_neighbours(self, force=False):
+        """Keep the list while it provably holds every pair that can interact, else re-sort
+        and rebuild it.  A pair with r < max(H_i, H_j) now was within max(R_i, R_j) at the
+        build if H_i + 2 d_max <= R_i for all i (d_max: the largest displacement since the
+        build); the H solve is capped at R_i - 2 d_max."""
+        H = self.f["H"]
+        if not force and self.neighbours is not None:
+            dmax = float(max_displacement(self.f["x"], self._x_built, self.box))
+            cap = self._R - 2.0 * dmax
+            if np.all(H * 1.02 < cap):
+                self._cap = cap.astype(H.dtype)
+                return
+        skin = 1.0 + self.skin
+        self._sort(float(H.max()) * skin)
+        self._build(H * skin)
+
+    # -- passes ------------------------------------------------------------------------------------
+    def solve_density(self):
+        f, nl = self.f, self.neighbours
+        for _ in range(8):
+            t1 = time.perf_counter()
+            bad = density_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], self._cap,
+                               f["n"], self.params)
+            self.add_time("smoothing_length", time.perf_counter() - t1)
+            if bad == 0:
+                return 0
+            # H must grow beyond the list's reach: rebuild (same particle order) larger.
+            self._build((np.maximum(self._R, f["H"]) * 1.25).astype(f["H"].dtype))
+            nl = self.neighbours
+        return int(bad)
+
+    def volumes(self, mass):
+        f = self.f
+        volume_loop(f[mass], f["n"], f["rho"], f["vol"])
+
+    def gradients(self, velocity):
+        f, nl = self.f, self.neighbours
+        t0 = time.perf_counter()
+        gradient_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["rho"], f[velocity],
+                      self.params, f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"])
+        self.add_time("gradients", time.perf_counter() - t0)
+
+    def eddy_viscosity(self):
+        f = self.f
+        t0 = time.perf_counter()
+        if self.sfs_function is None:
+            f["eta_sfs"][:] = 0.0
+        else:
+            eddy_viscosity_loop(f["J"], f["rho"], f["H"], self.params, self.sfs_function,
+                                f["eta_sfs"])
+        self.add_time("sfs", time.perf_counter() - t0)
+
+    def eddy_viscosity_problem(self):
+        e = self.f["eta_sfs"]
+        bad = ~np.isfinite(e) | (e < 0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            return int(self.f["ids"][i]), float(e[i])
+        return None
+
+    def forces(self, velocity, mass):
+        f, nl = self.f, self.neighbours
+        t0 = time.perf_counter()
+        force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["vol"],
+                   f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
+                   f["eta_sfs"], f[mass], self.params, self._fbuf, self._vbuf, f["force"],
+                   f["vsig"], f["mdot"], f["acc"])
+        self.add_time("forces", time.perf_counter() - t0)
+        self.pair_count = nl.entries
+
+    # -- integrator ----------------------------------------------------------------------------
+    def kick(self, h, out="v"):
+        f = self.f
+        kick_loop(f["v"], f["acc"], h, f[out])
+
+    def drift(self, dt):
+        f = self.f
+        drift_loop(f["x"], f["v"], dt, self.box)
+
+    def eulerian_predict(self, dt):
+        f = self.f
+        eulerian_predict_loop(f["m"], f["v"], f["force"], f["mdot"], dt, f["m_pred"],
+                              f["v_pred"], f["m_half"], f["P_half"])
+
+    def eulerian_correct(self, dt):
+        f = self.f
+        eulerian_correct_loop(f["m_half"], f["P_half"], f["force"], f["mdot"], dt, f["m"],
+                              f["v"], f["acc"])
+
+    def summary(self):
+        f = self.f
+        sums = np.zeros((SUMMARY_CHUNKS, len(SERIES_SUMS)))
+        mins = np.zeros((SUMMARY_CHUNKS, len(SERIES_MINS)))
+        maxs = np.zeros((SUMMARY_CHUNKS, len(SERIES_MAXS)))
+        summary_loop(f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"], f["vol"], f["kappa"],
+                     f["J"], f["eta_sfs"], f["vsig"], self.params, sums, mins, maxs)
+        return self.combine_summary(sums, mins, maxs)
+
+    def interacting_pairs(self):
+        nl = self.neighbours
+        return int(count_interacting(self.f["x"], self.box, nl.start, nl.end, nl.nbr,
+                                     self.f["H"]))

@@ -35,20 +35,20 @@ def sfs_dissipation(eta_sfs, vol, J, box_volume):
 
 
 def series_row(sim):
-    """One row of series.csv for the simulation's current (synchronised) state."""
-    st, f = sim.state, sim.fields
+    """One row of series.csv for the simulation's current (synchronised) state, from the
+    backend's per-step reduction ``sim.summary`` (no fields are copied to the host)."""
+    s = sim.summary
     V = float(np.prod(sim.box))
-    mom = (st.m[:, None] * st.v).sum(axis=0)
-    speed = np.sqrt(np.einsum("ij,ij->i", st.v, st.v))
     return {
         "t": float(sim.t), "step": int(sim.step_count), "dt": float(sim.last_dt),
-        "e_v": kinetic_energy(st.m, st.v, V),
-        "eps_visc": viscous_dissipation(sim.cfg.fluid.eta, f["vol"], f["J"], V),
-        "eps_sfs": sfs_dissipation(f["eta_sfs"], f["vol"], f["J"], V),
-        "mass": float(st.m.sum()),
-        "momentum_x": float(mom[0]), "momentum_y": float(mom[1]), "momentum_z": float(mom[2]),
-        "rho_min": float(f["rho"].min()), "rho_max": float(f["rho"].max()),
-        "mach_max": float(speed.max() / sim.cfg.fluid.c_s),
-        "kappa_max": float(f["kappa"].max()),
-        "h_min": float(st.H.min()), "h_max": float(st.H.max()),
+        "e_v": 0.5 * s["two_e_kin"] / V,
+        "eps_visc": sim.cfg.fluid.eta * s["vol_vorticity2"] / V,
+        "eps_sfs": s["vol_sfs_dissipation"] / V,
+        "mass": s["mass"],
+        "momentum_x": s["momentum_x"], "momentum_y": s["momentum_y"],
+        "momentum_z": s["momentum_z"],
+        "rho_min": s["rho_min"], "rho_max": s["rho_max"],
+        "mach_max": s["speed_max"] / sim.cfg.fluid.c_s,
+        "kappa_max": s["kappa_max"],
+        "h_min": s["h_min"], "h_max": s["h_max"],
     }

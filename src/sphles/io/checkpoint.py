@@ -9,7 +9,10 @@ from .atomic import atomic_path
 from .snapshots import SnapshotError
 
 FORMAT = "sphles-checkpoint-1"
-ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "force", "mdot", "R", "x_built")
+ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "force", "mdot")
+#: The CPU backend's Verlet-list build state (radii and positions at the build), needed to
+#: resume bit for bit on the CPU; absent in checkpoints of backends that keep no list.
+OPTIONAL_ARRAYS = ("R", "x_built")
 SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
 
 
@@ -20,10 +23,14 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
             h.attrs["format"] = FORMAT
             h.attrs["config"] = config_toml
             h.attrs["runner"] = json.dumps(runner_state)
+            h.attrs["backend"] = sim_state.get("backend", "cpu")
             for k in SCALARS:
                 h.attrs[k] = sim_state[k]
             for k in ARRAYS:
                 h[k] = np.asarray(sim_state[k])
+            for k in OPTIONAL_ARRAYS:
+                if sim_state.get(k) is not None:
+                    h[k] = np.asarray(sim_state[k])
     return Path(path)
 
 
@@ -40,6 +47,8 @@ def read_checkpoint(path):
             raise SnapshotError(f"{path}: not a sphles checkpoint")
         try:
             st = {k: h[k][()] for k in ARRAYS}
+            st.update({k: h[k][()] for k in OPTIONAL_ARRAYS if k in h})
+            st["backend"] = str(h.attrs.get("backend", "cpu"))
             for k in SCALARS:
                 st[k] = h.attrs[k].item() if hasattr(h.attrs[k], "item") else h.attrs[k]
             runner = json.loads(h.attrs["runner"])

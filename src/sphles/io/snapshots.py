@@ -24,6 +24,7 @@ class SnapshotError(ValueError):
 def write_snapshot(path, sim):
     """Write the simulation's current state to ``path`` atomically."""
     st, f = sim.state, sim.fields
+    acc = sim.acc
     order = np.argsort(st.ids, kind="stable")
     fl = sim.cfg.fluid
     p = fl.p_ref + fl.c_s ** 2 * (f["rho"] - fl.rho_ref)
@@ -51,7 +52,7 @@ def write_snapshot(path, sim):
             g["SmoothingLength"] = st.H[order]
             g["ParticleIDs"] = st.ids[order].astype(np.uint64)
             g["Pressure"] = p[order]
-            g["Acceleration"] = sim.acc[order]
+            g["Acceleration"] = acc[order]
             g["EddyViscosity"] = f["eta_sfs"][order]
             g["ConditionNumber"] = f["kappa"][order]
             g["VelocityGradient"] = f["J"][order].reshape(n, 3, 3)

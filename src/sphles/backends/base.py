@@ -1,0 +1,64 @@
+"""What every backend offers the driver (``integrate.Simulation``).
+
+A backend owns the particle fields (``scheme.FIELDS``) where it computes on them (host
+memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
+
+- data: ``upload(arrays)``, ``to_host(names)`` (host copies for output), ``array_bytes()``;
+- neighbour upkeep: ``update_neighbours(force)``, ``neighbour_state()`` /
+  ``restore_neighbours(state)`` (for exact resume);
+- passes: ``solve_density()``, ``volumes(mass)``, ``gradients(velocity)``,
+  ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass)``;
+- integrator: ``kick(h, out)``, ``drift(dt)``, ``eulerian_predict(dt)``,
+  ``eulerian_correct(dt)``;
+- reductions: ``summary()`` (sums, minima and maxima of ``scheme.SERIES_*``: the series row,
+  the time step and the state checks, without copying fields to the host).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..scheme import SERIES_MAXS, SERIES_MINS, SERIES_SUMS
+
+
+class NeighbourRadiusError(RuntimeError):
+    """The kernel search radius exceeds half the box: the periodic images would interact."""
+
+    def __init__(self, radius, box_min):
+        super().__init__(f"kernel search radius {radius:.4g} exceeds half the smallest box "
+                         f"length {box_min:.4g}: use more particles, more layers or a smaller "
+                         f"n_ngb")
+
+
+class Backend:
+    name = "base"
+
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None):
+        self.params = params
+        self.box_array = np.asarray(box, dtype=np.float64)
+        self.box = tuple(float(b) for b in self.box_array)
+        self.n = int(n)
+        self.dtype = dtype
+        self.skin = float(skin)
+        self.sfs_function = sfs_function
+        self.timings = {}
+        self.pair_count = 0
+        self.list_builds = 0
+
+    def add_time(self, name, dt):
+        self.timings[name] = self.timings.get(name, 0.0) + dt
+
+    @staticmethod
+    def combine_summary(sums, mins, maxs):
+        """Partial reductions (one row per chunk or block) -> one dict, summed in row order."""
+        out = {}
+        s = np.zeros(sums.shape[1])
+        for row in sums:
+            s += row
+        out.update(zip(SERIES_SUMS, s.tolist()))
+        out.update(zip(SERIES_MINS, np.min(mins, axis=0).tolist()))
+        out.update(zip(SERIES_MAXS, np.max(maxs, axis=0).tolist()))
+        return out
+
+    def neighbour_state(self):
+        """What a checkpoint keeps of the neighbour structure (here: only the build count)."""
+        return {"list_builds": self.list_builds}

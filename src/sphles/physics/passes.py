@@ -1,0 +1,331 @@
+"""The passes of the WCMFM scheme as per-particle *init*, *pair* and *finish* functions.
+
+Every backend runs a pass the same way (``sphles.scheme.PASSES`` lists what each reads and
+writes)::
+
+    acc = <pass>_init(...)                       # particle i's accumulator
+    for j in neighbours(i):                      # the only thing a backend decides
+        acc = <pass>_pair(acc, ..., x_ij, i's and j's values)
+    out = <pass>_finish(acc, ...)                # i's outputs, stored by the backend
+
+Equations: docs/method.md sections 1-6 (Hopkins 2015; Okraschevski et al. 2026, eq. 4.2-4.4).
+Everything here is a pure function of scalars, tuples and (for the loaders) arrays plus an
+index, compiled with ``jit.physics`` for the CPU and, through numba-cuda, as device functions.
+"""
+import math
+
+from ..jit import physics
+from ..kernels import kernel_w, kernel_w_dh
+from .eos import barotropic_pressure
+from .flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux, signal_velocity
+from .geometry import (effective_neighbour_number, minimum_image, mls_inverse,
+                       smoothing_length_update)
+from .gradients import gradient_limiter_factor, limiter_alpha, norm3
+
+
+# -- array access (shared by all backends) ---------------------------------------------------
+@physics
+def separation(x, i, j, box):
+    """Minimum-image vector x_j - x_i and its squared length; separation(x, j, i) is the
+    exact negative (negation and IEEE rounding are symmetric)."""
+    dx = minimum_image(x[j, 0] - x[i, 0], box[0])
+    dy = minimum_image(x[j, 1] - x[i, 1], box[1])
+    dz = minimum_image(x[j, 2] - x[i, 2], box[2])
+    return dx, dy, dz, dx * dx + dy * dy + dz * dz
+
+
+@physics
+def displacement_squared(x, x0, i, box):
+    """|x_i - x0_i|^2 (minimum image): how far particle i moved since x0."""
+    dx = minimum_image(x[i, 0] - x0[i, 0], box[0])
+    dy = minimum_image(x[i, 1] - x0[i, 1], box[1])
+    dz = minimum_image(x[i, 2] - x0[i, 2], box[2])
+    return dx * dx + dy * dy + dz * dz
+
+
+@physics
+def row3(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@physics
+def row6(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5])
+
+
+@physics
+def row9(a, i):
+    return (a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6], a[i, 7], a[i, 8])
+
+
+# -- density: the H solve (docs/method.md section 1) -----------------------------------------
+#: Status of :func:`density_finish`.
+H_ITERATE, H_CONVERGED, H_CAPPED = 0, 1, 2
+
+
+@physics
+def density_init(kid, h):
+    """The self term of n_i = sum_j W(r_ij, H_i) and of dn_i/dH_i."""
+    return kernel_w_dh(kid, 0.0, h)
+
+
+@physics
+def density_pair(acc, kid, r2, h):
+    """Add neighbour j at squared distance r2 to (n_i, dn_i/dH_i)."""
+    if r2 < h * h:
+        w, dw = kernel_w_dh(kid, math.sqrt(r2), h)
+        return acc[0] + w, acc[1] + dw
+    return acc
+
+
+@physics
+def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol):
+    """One iteration of the H solve (4 pi/3) H^3 n = N_ngb: (H_next, lo, hi, status).
+
+    status H_CONVERGED: |N_eff - N_ngb| <= tol at h (H_next = h); H_CAPPED: the solution lies
+    beyond the search radius h_cap (the neighbours must be searched further); H_ITERATE:
+    evaluate again at H_next (a safeguarded Newton step, capped at h_cap).
+    """
+    nd, dn = acc
+    err = effective_neighbour_number(h, nd) - n_ngb
+    if abs(err) <= tol:
+        return h, lo, hi, H_CONVERGED
+    hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi)
+    if hn > h_cap:
+        if h >= h_cap:
+            return h, lo, hi, H_CAPPED
+        hn = h_cap
+    return hn, lo, hi, H_ITERATE
+
+
+@physics
+def particle_volume(m, n):
+    """rho_i = m_i n_i, V_i = 1/n_i (docs/method.md section 1)."""
+    return m * n, 1.0 / n
+
+
+# -- gradients (docs/method.md sections 2-3) -------------------------------------------------
+@physics
+def gradient_init():
+    """Accumulator: E_i (6), W x_ij (f_j - f_i) for rho, vx, vy, vz (4 x 3) and the extremes
+    max/min_j (f_j - f_i) of the four fields (8)."""
+    z = 0.0
+    return ((z, z, z, z, z, z), (z, z, z), (z, z, z), (z, z, z), (z, z, z),
+            (z, z, z, z, z, z, z, z))
+
+
+@physics
+def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hj, fi, fj):
+    """Add neighbour j (fields f = (rho, vx, vy, vz)): the extremes over r < max(H_i, H_j),
+    the MLS sums over r < H_i."""
+    hm = max(hi, hj)
+    if r2 >= hm * hm:
+        return acc
+    E, sr, su, sv, sw, ex = acc
+    dr = fj[0] - fi[0]
+    du = fj[1] - fi[1]
+    dv = fj[2] - fi[2]
+    dw = fj[3] - fi[3]
+    ex = (max(ex[0], dr), min(ex[1], dr), max(ex[2], du), min(ex[3], du),
+          max(ex[4], dv), min(ex[5], dv), max(ex[6], dw), min(ex[7], dw))
+    if r2 < hi * hi:
+        wk = kernel_w(kid, math.sqrt(r2), hi)
+        wx = wk * dx
+        wy = wk * dy
+        wz = wk * dz
+        E = (E[0] + wx * dx, E[1] + wx * dy, E[2] + wx * dz,
+             E[3] + wy * dy, E[4] + wy * dz, E[5] + wz * dz)
+        sr = (sr[0] + wx * dr, sr[1] + wy * dr, sr[2] + wz * dr)
+        su = (su[0] + wx * du, su[1] + wy * du, su[2] + wz * du)
+        sv = (sv[0] + wx * dv, sv[1] + wy * dv, sv[2] + wz * dv)
+        sw = (sw[0] + wx * dw, sw[1] + wy * dw, sw[2] + wz * dw)
+    return E, sr, su, sv, sw, ex
+
+
+@physics
+def mls_apply(B, s):
+    """B s for the symmetric 6-tuple B: grad f = B sum_j W x_ij (f_j - f_i) (Hopkins 2015,
+    eq. 7)."""
+    return (B[0] * s[0] + B[1] * s[1] + B[2] * s[2],
+            B[1] * s[0] + B[3] * s[1] + B[4] * s[2],
+            B[2] * s[0] + B[4] * s[1] + B[5] * s[2])
+
+
+@physics
+def limited(g, d_plus, d_minus, h, alpha, s):
+    """Gradient g scaled by the per-particle limiter factor (Hopkins 2015, eq. B1-B3)."""
+    b = gradient_limiter_factor(norm3(g[0], g[1], g[2]), d_plus, d_minus, h, alpha, s)
+    return (b * g[0], b * g[1], b * g[2])
+
+
+@physics
+def gradient_finish(acc, hi, alpha_factor, s_v, s_p, c_s):
+    """(B_i, kappa_i, grad rho_i, grad p_i, J_i): B = E^-1 with its condition number, the
+    limited gradients; grad p = c_s^2 grad rho (barotropic EOS) limited with s_p."""
+    E, sr, su, sv, sw, ex = acc
+    Bm, kappa = mls_inverse(E)
+    alpha = limiter_alpha(kappa, alpha_factor)
+    g = mls_apply(Bm, sr)
+    gn = norm3(g[0], g[1], g[2])
+    br = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, 0.0)
+    bp = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, s_p)
+    c2 = c_s * c_s
+    grho = (br * g[0], br * g[1], br * g[2])
+    gp = (bp * c2 * g[0], bp * c2 * g[1], bp * c2 * g[2])
+    gu = limited(mls_apply(Bm, su), ex[2], ex[3], hi, alpha, s_v)
+    gv = limited(mls_apply(Bm, sv), ex[4], ex[5], hi, alpha, s_v)
+    gw = limited(mls_apply(Bm, sw), ex[6], ex[7], hi, alpha, s_v)
+    J = (gu[0], gu[1], gu[2], gv[0], gv[1], gv[2], gw[0], gw[1], gw[2])
+    return Bm, kappa, grho, gp, J
+
+
+# -- eddy viscosity (paper eq. 4.4) ------------------------------------------------------------
+@physics
+def filter_width(H, f):
+    """Delta_i = f D_K = 2 f H_i."""
+    return f * 2.0 * H
+
+
+# -- forces (paper eq. 4.2; docs/method.md sections 2-5) -------------------------------------
+@physics
+def face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s):
+    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz), B, grad rho, grad p, J,
+    eta_SFS), p from the barotropic EOS (paper eq. 4.3)."""
+    return ((vol[i], H[i], rho[i], barotropic_pressure(rho[i], rho_ref, p_ref, c_s),
+             v[i, 0], v[i, 1], v[i, 2]),
+            row6(B, i), row3(grho, i), row3(gp, i), row9(J, i), eta_sfs[i])
+
+
+@physics
+def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
+    """(dm, Fx, Fy, Fz, v_sig) of particle a from its face with b (b receives the exact
+    negatives of the rates); zero for r >= max(H_a, H_b).
+
+    Backends call it with a the particle of the lower id, so that the pair's rates are one
+    computation whichever particle gathers them (exact antisymmetry in any loop order).
+    """
+    Pa, Ba, gra, gpa, Ja, ea = Sa
+    Pb, Bb, grb, gpb, Jb, eb = Sb
+    hm = max(Pa[1], Pb[1])
+    if r2 >= hm * hm:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    r = math.sqrt(r2)
+    Fm, Fx, Fy, Fz = pair_flux(dx, dy, dz, r, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
+                               Pb, Bb, grb, gpb, Jb, eb, prm.c_s, prm.eta, prm.visc_mode,
+                               prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame)
+    w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6], prm.c_s)
+    if prm.frame == FRAME_EULERIAN:
+        w = max(w, eulerian_signal_velocity(Pa[4], Pa[5], Pa[6], Pb[4], Pb[5], Pb[6],
+                                            prm.c_s))
+    return Fm, Fx, Fy, Fz, w
+
+
+@physics
+def force_finish(fx, fy, fz, m):
+    """dv_i/dt = F_i / M_i."""
+    return fx / m, fy / m, fz / m
+
+
+# -- time step (docs/method.md section 6) --------------------------------------------------
+@physics
+def particle_timestep(vol, vsig, rho, eta_sfs, courant, eta):
+    """dt_i = C dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i / (eta + eta_SFS,i);
+    dx_i = V_i^(1/3).  The run's step is the minimum over the particles."""
+    dx = vol ** (1.0 / 3.0)
+    dt = courant * (dx / (0.5 * vsig))
+    visc = eta + eta_sfs
+    if visc > 0.0:
+        dt = min(dt, 0.25 * (dx * dx) * rho / visc)
+    return dt
+
+
+# -- kick-drift-kick (docs/method.md section 6) ----------------------------------------------
+@physics
+def kick(v, a, h):
+    """v + a h."""
+    return v[0] + a[0] * h, v[1] + a[1] * h, v[2] + a[2] * h
+
+
+@physics
+def wrap_coordinate(y, box):
+    """y folded into [0, box) (the floored modulo, as numpy's mod; a result that rounds to
+    box itself becomes 0)."""
+    r = y % box
+    if r >= box:
+        r = 0.0
+    return r
+
+
+@physics
+def drift(x, v, dt, box):
+    """x + v dt in the periodic box."""
+    return (wrap_coordinate(x[0] + v[0] * dt, box[0]),
+            wrap_coordinate(x[1] + v[1] * dt, box[1]),
+            wrap_coordinate(x[2] + v[2] * dt, box[2]))
+
+
+@physics
+def eulerian_predict(m, v, F, mdot, dt):
+    """Eulerian frame (paper App. A): kick-kick on m and P = m v.  Returns the predicted
+    state (m + dm/dt dt, (P + F dt)/m_pred) at which the rates are re-evaluated, and the
+    half-kicked (m + dm/dt dt/2, P + F dt/2)."""
+    half = 0.5 * dt
+    P = (m * v[0], m * v[1], m * v[2])
+    m_pred = m + mdot * dt
+    v_pred = ((P[0] + F[0] * dt) / m_pred, (P[1] + F[1] * dt) / m_pred,
+              (P[2] + F[2] * dt) / m_pred)
+    return m_pred, v_pred, m + mdot * half, (P[0] + F[0] * half, P[1] + F[1] * half,
+                                             P[2] + F[2] * half)
+
+
+@physics
+def eulerian_correct(m_half, P_half, F, mdot, dt):
+    """Second half kick of the Eulerian frame: (m, v, dv/dt) from the new rates."""
+    half = 0.5 * dt
+    m = m_half + mdot * half
+    v = ((P_half[0] + F[0] * half) / m, (P_half[1] + F[1] * half) / m,
+         (P_half[2] + F[2] * half) / m)
+    return m, v, (F[0] / m, F[1] / m, F[2] / m)
+
+
+# -- the per-step summary: series.csv columns and the state checks ---------------------------
+@physics
+def vorticity_squared(J):
+    """|curl v|^2 from J (J[3a+b] = dv_a/dx_b)."""
+    wx = J[7] - J[5]
+    wy = J[2] - J[6]
+    wz = J[3] - J[1]
+    return wx * wx + wy * wy + wz * wz
+
+
+@physics
+def deviatoric_strain_squared(J):
+    """2 S_d : S_d, S_d the deviatoric strain rate."""
+    tr = (J[0] + J[4] + J[8]) / 3.0
+    d0 = J[0] - tr
+    d1 = J[4] - tr
+    d2 = J[8] - tr
+    s01 = 0.5 * (J[1] + J[3])
+    s02 = 0.5 * (J[2] + J[6])
+    s12 = 0.5 * (J[5] + J[7])
+    return 2.0 * (d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12))
+
+
+@physics
+def _finite3(a):
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+@physics
+def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt):
+    """Particle i's share of the step summary (order of scheme.SERIES_SUMS, _MINS, _MAXS):
+    sums (m, m |v|^2, m v, V |curl v|^2, V eta_SFS 2 S_d:S_d, non-finite flag), minima
+    (rho, H, dt_i), maxima (rho, |v|, kappa, H)."""
+    bad = 0.0
+    if not (_finite3(x) and _finite3(v) and _finite3(a) and math.isfinite(rho)
+            and math.isfinite(H)):
+        bad = 1.0
+    v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    sums = (m, m * v2, m * v[0], m * v[1], m * v[2], vol * vorticity_squared(J),
+            vol * eta_sfs * deviatoric_strain_squared(J), bad)
+    return sums, (rho, H, dt), (rho, math.sqrt(v2), kappa, H)

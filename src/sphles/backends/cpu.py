@@ -22,7 +22,7 @@ from ..physics.geometry import face_area
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
                               density_pair, displacement_squared, drift, eulerian_correct, eulerian_predict,
                               face_state, filter_width, force_finish, force_pair,
-                              gradient_finish, gradient_init, gradient_pair, kick,
+                              gradient_finish, gradient_init, gradient_pair, interacts, kick,
                               particle_timestep, particle_volume, row3, row6, row9,
                               separation, summary_terms)
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
@@ -135,6 +135,8 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 if j <= i:
                     continue
                 dx, dy, dz, r2 = separation(x, i, j, box)
+                if not interacts(r2, Si[0][1], H[j]):
+                    continue
                 Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
                                 prm.p_ref, prm.c_s)
                 if idi < ids[j]:

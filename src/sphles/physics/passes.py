@@ -44,6 +44,13 @@ def displacement_squared(x, x0, i, box):
 
 
 @physics
+def interacts(r2, hi, hj):
+    """Whether i and j share a face: r_ij < max(H_i, H_j) (docs/method.md section 2)."""
+    hm = max(hi, hj)
+    return r2 < hm * hm
+
+
+@physics
 def row3(a, i):
     return (a[i, 0], a[i, 1], a[i, 2])
 
@@ -326,6 +333,9 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt):
             and math.isfinite(H)):
         bad = 1.0
     v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    sums = (m, m * v2, m * v[0], m * v[1], m * v[2], vol * vorticity_squared(J),
-            vol * eta_sfs * deviatoric_strain_squared(J), bad)
-    return sums, (rho, H, dt), (rho, math.sqrt(v2), kappa, H)
+    # float64 throughout, so that the three tuples are homogeneous in any precision.
+    sums = (float(m), float(m * v2), float(m * v[0]), float(m * v[1]), float(m * v[2]),
+            float(vol * vorticity_squared(J)),
+            float(vol * eta_sfs * deviatoric_strain_squared(J)), bad)
+    return (sums, (float(rho), float(H), float(dt)),
+            (float(rho), float(math.sqrt(v2)), float(kappa), float(H)))

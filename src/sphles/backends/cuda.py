@@ -1,0 +1,787 @@
+"""CUDA backend (numba-cuda): the passes of :mod:`sphles.physics.passes` as GPU kernels.
+
+- The state lives on the device between steps; the host sees the per-step reduction
+  (``summary``: series.csv, dt, state checks) and full fields only for snapshots and
+  checkpoints (``to_host``).
+- Neighbours come from a cell grid built on the device: cell key per particle (Morton rank
+  of its cell), counting sort (atomic histogram, exclusive scan, scatter, then each cell's
+  segment sorted by previous index so the order is deterministic), and the particles
+  themselves re-sorted into that order.  No neighbour list is stored: every pass walks the
+  5^3 cells (of width >= R/2) around the particle's cell.  As on the CPU, the grid is kept
+  while max H + 2 d_max < R (d_max: largest displacement since the build), so it is rebuilt
+  only every few steps.
+- Gather form, one thread per particle, no atomics on floating-point data.  Each pair's flux
+  is evaluated with the particle of the lower id as 'a' (physics.passes.force_pair), so the
+  two particles of a pair compute it bit for bit identically (FMA contraction by NVVM
+  included) and receive exact negatives.
+- Kernels call the CPU-compiled physics functions; numba-cuda compiles them again as device
+  functions.  Under the CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) the kernels run as
+  Python and call the CPU-compiled functions, so kernels unwrap the simulator's array
+  proxies with :func:`raw` first.
+
+Every kernel's argument types are declared in :data:`KERNELS` (checked at each launch under
+the simulator, used to compile to PTX without a GPU in the tests).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from numba import cuda, types
+
+from .. import neighbours as nb
+from ..jit import physics
+from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
+                              density_pair, displacement_squared, drift, eulerian_correct,
+                              eulerian_predict, face_state, filter_width, force_finish,
+                              force_pair, gradient_finish, gradient_init, gradient_pair,
+                              interacts, kick, particle_timestep, particle_volume, row3, row9,
+                              separation, summary_terms)
+from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
+                      lattice_smoothing_length)
+from .base import Backend, NeighbourRadiusError
+
+SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
+# The simulator runs every thread as a Python thread: small blocks keep it fast.
+#: Threads per block of the particle kernels (a power of two: the reductions halve it).
+TPB = 32 if SIMULATOR else 128
+#: Blocks of the grid-stride reductions (partials copied to the host: REDUCE_BLOCKS rows).
+REDUCE_BLOCKS = 2 if SIMULATOR else 256
+#: Items per block of the exclusive scan (SCAN_TPB threads x 4).
+SCAN_TPB = 32 if SIMULATOR else 256
+SCAN_CHUNK = 4 * SCAN_TPB
+N_SUMS, N_MINS, N_MAXS = len(SERIES_SUMS), len(SERIES_MINS), len(SERIES_MAXS)
+
+if SIMULATOR:
+    def raw(a):
+        """The simulator's in-kernel array proxy -> the numpy array behind it, which the
+        CPU-compiled physics functions accept."""
+        item = a.__dict__.get("_item") if hasattr(a, "__dict__") else None
+        return item._ary if item is not None else a
+else:
+    @cuda.jit(device=True, inline=True)
+    def raw(a):
+        return a
+
+
+# -- grid helpers (scalars only: shared by kernels, compiled like the physics) -------------
+@physics
+def visits(reach, nc):
+    """Cells visited along one axis: all of them if the 2 reach + 1 window wraps onto
+    itself."""
+    return nc if 2 * reach + 1 >= nc else 2 * reach + 1
+
+
+@physics
+def visited_cell(q, cf, g):
+    """Flat index of the q-th cell visited around flat cell cf; g = (n0, n1, n2, reach)."""
+    n0, n1, n2, reach = g
+    k1 = visits(reach, n1)
+    k2 = visits(reach, n2)
+    a = q // (k1 * k2)
+    b = (q // k2) % k1
+    e = q % k2
+    c0 = cf // (n1 * n2)
+    c1 = (cf // n2) % n1
+    c2 = cf % n2
+    ca = a if 2 * reach + 1 >= n0 else (c0 - reach + a + n0) % n0
+    cb = b if 2 * reach + 1 >= n1 else (c1 - reach + b + n1) % n1
+    ce = e if 2 * reach + 1 >= n2 else (c2 - reach + e + n2) % n2
+    return (ca * n1 + cb) * n2 + ce
+
+
+@physics
+def visit_total(g):
+    return visits(g[3], g[0]) * visits(g[3], g[1]) * visits(g[3], g[2])
+
+
+@physics
+def cell_of(x0, x1, x2, box, g):
+    """Flat cell index of a position in [0, box)."""
+    c0 = min(int(x0 / box[0] * g[0]), g[0] - 1)
+    c1 = min(int(x1 / box[1] * g[1]), g[1] - 1)
+    c2 = min(int(x2 / box[2] * g[2]), g[2] - 1)
+    return (c0 * g[1] + c1) * g[2] + c2
+
+
+# -- kernels: neighbour grid -------------------------------------------------------------------
+def _k_cell_keys(x, box, g, rank, cell_flat, key, counts):
+    x = raw(x); rank = raw(rank); cell_flat = raw(cell_flat); key = raw(key)
+    i = cuda.grid(1)
+    if i < x.shape[0]:
+        cf = cell_of(x[i, 0], x[i, 1], x[i, 2], box, g)
+        cell_flat[i] = cf
+        key[i] = rank[cf]
+        cuda.atomic.add(counts, rank[cf], 1)
+
+
+def _k_block_scan(a, out, sums, n):
+    """Exclusive scan of a[0:n] within blocks of SCAN_CHUNK items; sums[b] = block total."""
+    tmp = cuda.shared.array(SCAN_TPB, types.int64)
+    t = cuda.threadIdx.x
+    b = cuda.blockIdx.x
+    base = b * SCAN_CHUNK + 4 * t
+    local = 0
+    for q in range(4):
+        if base + q < n:
+            local += a[base + q]
+    tmp[t] = local
+    cuda.syncthreads()
+    off = 1
+    while off < SCAN_TPB:
+        v = 0
+        if t >= off:
+            v = tmp[t - off]
+        cuda.syncthreads()
+        tmp[t] += v
+        cuda.syncthreads()
+        off *= 2
+    run = tmp[t] - local
+    for q in range(4):
+        if base + q < n:
+            v = a[base + q]
+            out[base + q] = run
+            run += v
+    if t == SCAN_TPB - 1:
+        sums[b] = tmp[t]
+
+
+def _k_add_block_offsets(out, offsets, n):
+    i = cuda.grid(1)
+    if i < n:
+        out[i] += offsets[i // SCAN_CHUNK]
+
+
+def _k_scatter(key, start, cursor, perm):
+    i = cuda.grid(1)
+    if i < key.shape[0]:
+        c = key[i]
+        perm[start[c] + cuda.atomic.add(cursor, c, 1)] = i
+
+
+def _k_sort_cells(start, perm):
+    """Insertion sort of each cell's segment of perm (the scatter's atomics leave them in
+    any order; the sort makes the particle order deterministic)."""
+    c = cuda.grid(1)
+    if c < start.shape[0] - 1:
+        lo = start[c]
+        hi = start[c + 1]
+        for p in range(lo + 1, hi):
+            v = perm[p]
+            q = p - 1
+            while q >= lo and perm[q] > v:
+                perm[q + 1] = perm[q]
+                q -= 1
+            perm[q + 1] = v
+
+
+def _k_gather1(src, perm, dst):
+    i = cuda.grid(1)
+    if i < dst.shape[0]:
+        dst[i] = src[perm[i]]
+
+
+def _k_gather2(src, perm, dst):
+    i = cuda.grid(1)
+    if i < dst.shape[0]:
+        for c in range(dst.shape[1]):
+            dst[i, c] = src[perm[i], c]
+
+
+def _k_copy2(src, dst):
+    i = cuda.grid(1)
+    if i < dst.shape[0]:
+        for c in range(dst.shape[1]):
+            dst[i, c] = src[i, c]
+
+
+def _k_upkeep_partials(x, x_built, H, box, partial):
+    """Per-block maxima of |x - x_built|^2 and of H (grid-stride)."""
+    x = raw(x); x_built = raw(x_built)
+    sd = cuda.shared.array(TPB, types.float64)
+    sh = cuda.shared.array(TPB, types.float64)
+    t = cuda.threadIdx.x
+    d2 = 0.0
+    hm = 0.0
+    i = cuda.grid(1)
+    stride = cuda.gridsize(1)
+    while i < x.shape[0]:
+        d2 = max(d2, displacement_squared(x, x_built, i, box))
+        hm = max(hm, H[i])
+        i += stride
+    sd[t] = d2
+    sh[t] = hm
+    cuda.syncthreads()
+    s = TPB // 2
+    while s > 0:
+        if t < s:
+            sd[t] = max(sd[t], sd[t + s])
+            sh[t] = max(sh[t], sh[t + s])
+        cuda.syncthreads()
+        s //= 2
+    if t == 0:
+        partial[cuda.blockIdx.x, 0] = sd[0]
+        partial[cuda.blockIdx.x, 1] = sh[0]
+
+
+# -- kernels: passes -----------------------------------------------------------------------------
+def _k_density(x, H, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
+    x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    h = min(H[i], h_cap)
+    lo = 0.0
+    hi = -1.0
+    acc = (0.0, 0.0)
+    status = H_ITERATE
+    nv = visit_total(g)
+    for it in range(prm.h_max_iter):
+        acc = density_init(prm.kid, h)
+        for q in range(nv):
+            c = rank[visited_cell(q, cell_flat[i], g)]
+            for j in range(start[c], start[c + 1]):
+                if j != i:
+                    _, _, _, r2 = separation(x, i, j, box)
+                    acc = density_pair(acc, prm.kid, r2, h)
+        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb, prm.h_tol)
+        if status != H_ITERATE:
+            break
+    H[i] = h
+    n_out[i] = acc[0]
+    if status != H_CONVERGED:
+        cuda.atomic.add(bad, 0, 1)
+
+
+def _k_volumes(m, n, rho, vol):
+    i = cuda.grid(1)
+    if i < m.shape[0]:
+        rho[i], vol[i] = particle_volume(m[i], n[i])
+
+
+def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J):
+    x = raw(x); v = raw(v); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    hi = H[i]
+    fi = (rho[i], v[i, 0], v[i, 1], v[i, 2])
+    acc = gradient_init()
+    nv = visit_total(g)
+    for q in range(nv):
+        c = rank[visited_cell(q, cell_flat[i], g)]
+        for j in range(start[c], start[c + 1]):
+            if j != i:
+                dx, dy, dz, r2 = separation(x, i, j, box)
+                acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
+                                    (rho[j], v[j, 0], v[j, 1], v[j, 2]))
+    Bm, kap, gr, gpi, Ji = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p,
+                                           prm.c_s)
+    for c in range(6):
+        B[i, c] = Bm[c]
+    kappa[i] = kap
+    for c in range(3):
+        grho[i, c] = gr[c]
+        gp[i, c] = gpi[c]
+    for c in range(9):
+        J[i, c] = Ji[c]
+
+
+def _make_eddy_viscosity_kernel(model):
+    def _k_eddy_viscosity(J, rho, H, prm, out):
+        J = raw(J)
+        i = cuda.grid(1)
+        if i < rho.shape[0]:
+            out[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width),
+                           prm.sfs_constant)
+    return _k_eddy_viscosity
+
+
+def _k_eddy_viscosity_check(eta_sfs, bad_index):
+    """Smallest index with a non-finite or negative eddy viscosity (atomic min)."""
+    i = cuda.grid(1)
+    if i < eta_sfs.shape[0]:
+        e = eta_sfs[i]
+        if not (math.isfinite(e) and e >= 0.0):
+            cuda.atomic.min(bad_index, 0, i)
+
+
+def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, rank, start,
+              box, g, prm, force, vsig, mdot, acc):
+    x = raw(x); vol = raw(vol); H = raw(H); rho = raw(rho); v = raw(v); B = raw(B)
+    grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs)
+    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    Si = face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
+                    prm.c_s)
+    idi = ids[i]
+    hi = H[i]
+    fm = 0.0
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    vs = 2.0 * prm.c_s
+    nv = visit_total(g)
+    for q in range(nv):
+        c = rank[visited_cell(q, cell_flat[i], g)]
+        for j in range(start[c], start[c + 1]):
+            if j == i:
+                continue
+            dx, dy, dz, r2 = separation(x, i, j, box)
+            if not interacts(r2, hi, H[j]):
+                continue
+            Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
+                            prm.p_ref, prm.c_s)
+            if idi < ids[j]:
+                Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                fm += Fm
+                fx += Fx
+                fy += Fy
+                fz += Fz
+            else:
+                Fm, Fx, Fy, Fz, w = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
+                fm -= Fm
+                fx -= Fx
+                fy -= Fy
+                fz -= Fz
+            vs = max(vs, w)
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    mdot[i] = fm
+    vsig[i] = vs
+    acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(fx, fy, fz, m[i])
+
+
+def _k_kick(v, a, h, out):
+    v = raw(v); a = raw(a)
+    i = cuda.grid(1)
+    if i < v.shape[0]:
+        out[i, 0], out[i, 1], out[i, 2] = kick(row3(v, i), row3(a, i), h)
+
+
+def _k_drift(x, v, dt, box):
+    x = raw(x); v = raw(v)
+    i = cuda.grid(1)
+    if i < x.shape[0]:
+        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), dt, box)
+
+
+def _k_eulerian_predict(m, v, F, mdot, dt, m_pred, v_pred, m_half, P_half):
+    v = raw(v); F = raw(F)
+    i = cuda.grid(1)
+    if i < m.shape[0]:
+        mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], dt)
+        m_pred[i] = mp
+        m_half[i] = mh
+        for c in range(3):
+            v_pred[i, c] = vp[c]
+            P_half[i, c] = Ph[c]
+
+
+def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
+    P_half = raw(P_half); F = raw(F)
+    i = cuda.grid(1)
+    if i < m.shape[0]:
+        mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], dt)
+        m[i] = mi
+        for c in range(3):
+            v[i, c] = vi[c]
+            a[i, c] = ai[c]
+
+
+def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins, maxs):
+    """Per-block partial sums/minima/maxima of physics.passes.summary_terms (grid-stride,
+    then a shared-memory tree in a fixed order: deterministic)."""
+    x = raw(x); v = raw(v); a = raw(a); J = raw(J)
+    ss = cuda.shared.array((TPB, N_SUMS), types.float64)
+    sl = cuda.shared.array((TPB, N_MINS), types.float64)
+    sh = cuda.shared.array((TPB, N_MAXS), types.float64)
+    t = cuda.threadIdx.x
+    for q in range(N_SUMS):
+        ss[t, q] = 0.0
+    for q in range(N_MINS):
+        sl[t, q] = math.inf
+    for q in range(N_MAXS):
+        sh[t, q] = -math.inf
+    i = cuda.grid(1)
+    stride = cuda.gridsize(1)
+    while i < m.shape[0]:
+        dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
+        s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
+                                  vol[i], kappa[i], row9(J, i), eta_sfs[i], dt)
+        for q in range(N_SUMS):
+            ss[t, q] += s[q]
+        for q in range(N_MINS):
+            sl[t, q] = min(sl[t, q], lo[q])
+        for q in range(N_MAXS):
+            sh[t, q] = max(sh[t, q], hi[q])
+        i += stride
+    cuda.syncthreads()
+    w = TPB // 2
+    while w > 0:
+        if t < w:
+            for q in range(N_SUMS):
+                ss[t, q] += ss[t + w, q]
+            for q in range(N_MINS):
+                sl[t, q] = min(sl[t, q], sl[t + w, q])
+            for q in range(N_MAXS):
+                sh[t, q] = max(sh[t, q], sh[t + w, q])
+        cuda.syncthreads()
+        w //= 2
+    if t == 0:
+        b = cuda.blockIdx.x
+        for q in range(N_SUMS):
+            sums[b, q] = ss[0, q]
+        for q in range(N_MINS):
+            mins[b, q] = sl[0, q]
+        for q in range(N_MAXS):
+            maxs[b, q] = sh[0, q]
+
+
+# -- declared argument types ------------------------------------------------------------------
+def _prm_type():
+    from ..scheme import SchemeParams
+    sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
+                          s_p=1.0, psi1=1.0, psi2=1.0, rho_ref=1.0, p_ref=1.0, c_s=1.0, eta=1.0,
+                          visc_mode=0, visc_limit=True, riemann=0, frame=0, courant=1.0,
+                          filter_width=1.0, sfs_constant=1.0)
+    return numba.typeof(sample)
+
+
+def kind_types(real):
+    """Numba types of the argument kinds of :data:`KERNELS` for particle data of type
+    ``real`` (float64 or float32)."""
+    r = numba.from_dtype(np.dtype(real))
+    return {
+        "r1": types.Array(r, 1, "C"), "r2": types.Array(r, 2, "C"),
+        "d2": types.Array(types.float64, 2, "C"),
+        "i1": types.Array(types.int32, 1, "C"), "l1": types.Array(types.int64, 1, "C"),
+        "box": types.UniTuple(types.float64, 3), "grid": types.UniTuple(types.int64, 4),
+        "f": types.float64, "n": types.int64, "prm": _prm_type(),
+    }
+
+
+#: name -> (python function, argument kinds)
+KERNELS = {
+    "cell_keys": (_k_cell_keys, ("r2", "box", "grid", "i1", "i1", "i1", "i1")),
+    "block_scan": (_k_block_scan, ("i1", "i1", "i1", "n")),
+    "add_block_offsets": (_k_add_block_offsets, ("i1", "i1", "n")),
+    "scatter": (_k_scatter, ("i1", "i1", "i1", "i1")),
+    "sort_cells": (_k_sort_cells, ("i1", "i1")),
+    "gather1_r": (_k_gather1, ("r1", "i1", "r1")),
+    "gather1_i": (_k_gather1, ("i1", "i1", "i1")),
+    "gather1_l": (_k_gather1, ("l1", "i1", "l1")),
+    "gather2_r": (_k_gather2, ("r2", "i1", "r2")),
+    "copy2_r": (_k_copy2, ("r2", "r2")),
+    "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
+    "density": (_k_density, ("r2", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid", "f",
+                             "prm")),
+    "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
+    "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
+                                 "prm", "r2", "r1", "r2", "r2", "r2")),
+    "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1")),
+    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
+                           "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1", "r1",
+                           "r2")),
+    "kick": (_k_kick, ("r2", "r2", "f", "r2")),
+    "drift": (_k_drift, ("r2", "r2", "f", "box")),
+    "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
+                                               "r2")),
+    "eulerian_correct": (_k_eulerian_correct, ("r1", "r2", "r2", "r1", "f", "r1", "r2",
+                                               "r2")),
+    "summary": (_k_summary, ("r1", "r2", "r2", "r2", "r1", "r1", "r1", "r1", "r2", "r1", "r1",
+                             "prm", "d2", "d2", "d2")),
+}
+#: Argument kinds of the eddy-viscosity kernel (one kernel per SFS model).
+EDDY_VISCOSITY_KINDS = ("r2", "r1", "r1", "prm", "r1")
+
+
+def signature(kinds, real):
+    t = kind_types(real)
+    return tuple(t[k] for k in kinds)
+
+
+def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=()):
+    """PTX of every kernel for particle data of type ``real`` (no GPU needed; nested
+    device functions ask numba-cuda for the current device, see tests/test_cuda.py).
+    Returns {name: ptx}."""
+    out = {}
+    for name, (fn, kinds) in KERNELS.items():
+        out[name], _ = cuda.compile_ptx(fn, signature(kinds, real), cc=cc)
+    for model in sfs_functions:
+        fn = _make_eddy_viscosity_kernel(model)
+        out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
+            fn, signature(EDDY_VISCOSITY_KINDS, real), cc=cc)
+    return out
+
+
+def _same_type(actual, declared):
+    if isinstance(declared, types.Array):
+        return (isinstance(actual, types.Array) and actual.dtype == declared.dtype
+                and actual.ndim == declared.ndim)
+    return actual == declared
+
+
+# -- the backend ------------------------------------------------------------------------------
+class CUDABackend(Backend):
+    """Fields are device arrays in cell order; the cell grid is rebuilt on the device."""
+
+    name = "cuda"
+
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0):
+        super().__init__(params, box, n, dtype, skin, sfs_function)
+        if not SIMULATOR and not cuda.is_available():
+            raise RuntimeError("run.backend = 'cuda' needs an NVIDIA GPU with a working "
+                               "driver (or NUMBA_ENABLE_CUDASIM=1 for the simulator)")
+        self._compiled = {}
+        eulerian_only = {"m_pred", "m_half", "P_half"}
+        self.f = {}
+        for fd in FIELDS:
+            if fd.name in eulerian_only and params.frame == 0:
+                continue
+            dt = np.int64 if fd.kind == "int" else dtype
+            self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
+        # eta_SFS is never written without a model; every other field is written before
+        # it is read.
+        self.upload({"eta_sfs": np.zeros(n)})
+        self.cell_flat = cuda.device_array(n, np.int32)
+        self.key = cuda.device_array(n, np.int32)
+        self.perm = cuda.device_array(n, np.int32)
+        self.x_built = cuda.device_array((n, 3), dtype)
+        self._spare = {}            # one re-sort buffer per (shape, dtype)
+        self.grid = None            # (n0, n1, n2, reach)
+        self.R = 0.0                # search radius of the grid build
+        self.h_cap = 0.0
+        self._rank = None
+        self._rank_key = None
+        self.start = None
+        self._reduce = cuda.device_array((REDUCE_BLOCKS, 2), np.float64)
+        self._sums = cuda.device_array((REDUCE_BLOCKS, N_SUMS), np.float64)
+        self._mins = cuda.device_array((REDUCE_BLOCKS, N_MINS), np.float64)
+        self._maxs = cuda.device_array((REDUCE_BLOCKS, N_MAXS), np.float64)
+        self._flag = cuda.device_array(1, np.int64)
+
+    # -- launching --------------------------------------------------------------------------
+    def _kernel(self, name):
+        k = self._compiled.get(name)
+        if k is None:
+            if name == "eddy_viscosity":
+                fn, kinds = _make_eddy_viscosity_kernel(self.sfs_function), EDDY_VISCOSITY_KINDS
+            else:
+                fn, kinds = KERNELS[name]
+            sig = signature(kinds, self.dtype)
+            k = (cuda.jit(fn) if SIMULATOR else cuda.jit(sig)(fn), sig)
+            self._compiled[name] = k
+        return k
+
+    def _launch(self, name, n, *args, threads=TPB, blocks=None):
+        kernel, sig = self._kernel(name)
+        if SIMULATOR:
+            for a, t in zip(args, sig):
+                if not _same_type(numba.typeof(a), t):
+                    raise TypeError(f"kernel {name}: argument of type {numba.typeof(a)} "
+                                    f"where {t} is declared")
+        if blocks is None:
+            blocks = max(1, (n + threads - 1) // threads)
+        kernel[blocks, threads](*args)
+
+    def _timed(self, label, fn, *args):
+        t0 = time.perf_counter()
+        fn(*args)
+        cuda.synchronize()
+        self.add_time(label, time.perf_counter() - t0)
+
+    # -- data ----------------------------------------------------------------------------------
+    def upload(self, arrays):
+        for k, a in arrays.items():
+            d = self.f[k]
+            d.copy_to_device(np.ascontiguousarray(np.asarray(a).reshape(d.shape),
+                                                  dtype=d.dtype))
+
+    def to_host(self, names):
+        return {k: self.f[k].copy_to_host() for k in names}
+
+    def array_bytes(self):
+        arrays = list(self.f.values()) + [self.cell_flat, self.key, self.perm, self.x_built]
+        arrays += list(self._spare.values())
+        if self.start is not None:
+            arrays += [self.start, self._rank]
+        return int(sum(a.size * a.dtype.itemsize for a in arrays))
+
+    def initial_smoothing_length(self):
+        H = self.f["H"].copy_to_host()
+        if not np.all(H > 0):
+            H[:] = lattice_smoothing_length(self.box_array, self.n, self.params.n_ngb)
+            self.upload({"H": H})
+
+    # -- neighbours ----------------------------------------------------------------------------
+    def _exclusive_scan(self, a, n):
+        out = cuda.device_array(n, np.int32)
+        nblocks = (n + SCAN_CHUNK - 1) // SCAN_CHUNK
+        sums = cuda.device_array(nblocks, np.int32)
+        self._launch("block_scan", n, a, out, sums, n, threads=SCAN_TPB, blocks=nblocks)
+        if nblocks > 1:
+            offsets = self._exclusive_scan(sums, nblocks)
+            self._launch("add_block_offsets", n, out, offsets, n)
+        return out
+
+    def _spare_like(self, d):
+        k = (d.shape, np.dtype(d.dtype).str)
+        s = self._spare.get(k)
+        if s is None:
+            s = cuda.device_array(d.shape, d.dtype)
+        return k, s
+
+    def _permute(self, d):
+        """d reordered by self.perm (new[k] = old[perm[k]]); returns the new array and keeps
+        the old one as the spare buffer of its shape."""
+        k, s = self._spare_like(d)
+        kind = {np.dtype(np.int32).str: "i", np.dtype(np.int64).str: "l"}.get(
+            np.dtype(d.dtype).str, "r")
+        if d.ndim == 1:
+            self._launch(f"gather1_{kind}", self.n, d, self.perm, s)
+        else:
+            self._launch("gather2_r", self.n, d, self.perm, s)
+        self._spare[k] = d
+        return s
+
+    def _build(self, R):
+        """Cell grid for search radius R at the current positions; particles re-sorted."""
+        if 2.0 * R >= self.box_array.min():
+            raise NeighbourRadiusError(R, self.box_array.min())
+        t0 = time.perf_counter()
+        ncell, reach = nb.cell_layout(self.box_array, R)
+        key = tuple(int(c) for c in ncell)
+        if key != self._rank_key:
+            self._rank = cuda.to_device(nb.morton_cell_rank(ncell).astype(np.int32))
+            self._rank_key = key
+        g = (key[0], key[1], key[2], int(reach))
+        ncells = key[0] * key[1] * key[2]
+        counts = cuda.to_device(np.zeros(ncells + 1, np.int32))
+        self._launch("cell_keys", self.n, self.f["x"], self.box, g, self._rank,
+                     self.cell_flat, self.key, counts)
+        start = self._exclusive_scan(counts, ncells + 1)
+        cursor = cuda.to_device(np.zeros(ncells, np.int32))
+        self._launch("scatter", self.n, self.key, start, cursor, self.perm)
+        self._launch("sort_cells", ncells, start, self.perm)
+        for name in SORTED_FIELDS:
+            self.f[name] = self._permute(self.f[name])
+        self.cell_flat = self._permute(self.cell_flat)
+        self.key = self._permute(self.key)
+        self._launch("copy2_r", self.n, self.f["x"], self.x_built)
+        self.start = start
+        self.grid = g
+        self.R = float(R)
+        self.h_cap = self.R
+        self.list_builds += 1
+        cuda.synchronize()
+        self.add_time("neighbours", time.perf_counter() - t0)
+
+    def _upkeep_maxima(self):
+        self._launch("upkeep_partials", self.n, self.f["x"], self.x_built, self.f["H"],
+                     self.box, self._reduce, blocks=REDUCE_BLOCKS)
+        p = self._reduce.copy_to_host()
+        return math.sqrt(float(p[:, 0].max())), float(p[:, 1].max())
+
+    def update_neighbours(self, force=False):
+        """Keep the grid while max H + 2 d_max < R (every interacting pair is then found in
+        the cells around the particle's build cell), else rebuild and re-sort."""
+        dmax, hmax = self._upkeep_maxima()
+        if not force and self.grid is not None and hmax * 1.02 < self.R - 2.0 * dmax:
+            self.h_cap = self.R - 2.0 * dmax
+            return
+        self._build(hmax * (1.0 + self.skin))
+
+    def restore_neighbours(self, state):
+        self.update_neighbours(force=True)
+
+    # -- passes ----------------------------------------------------------------------------------
+    def _walk(self):
+        return self.cell_flat, self._rank, self.start, self.box, self.grid
+
+    def solve_density(self):
+        f = self.f
+        for _ in range(8):
+            self._flag.copy_to_device(np.zeros(1, np.int64))
+            self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
+                        f["n"], self._flag, *self._walk(), self.h_cap, self.params)
+            bad = int(self._flag.copy_to_host()[0])
+            if bad == 0:
+                return 0
+            _, hmax = self._upkeep_maxima()
+            self._build(max(self.R, hmax) * 1.25)
+        return bad
+
+    def volumes(self, mass):
+        f = self.f
+        self._launch("volumes", self.n, f[mass], f["n"], f["rho"], f["vol"])
+
+    def gradients(self, velocity):
+        f = self.f
+        self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
+                    f[velocity], *self._walk(), self.params, f["B"], f["kappa"], f["grad_rho"],
+                    f["grad_p"], f["J"])
+
+    def eddy_viscosity(self):
+        f = self.f
+        if self.sfs_function is None:
+            return          # eta_sfs was zeroed at allocation and is never written
+        self._timed("sfs", self._launch, "eddy_viscosity", self.n, f["J"], f["rho"], f["H"],
+                    self.params, f["eta_sfs"])
+
+    def eddy_viscosity_problem(self):
+        self._flag.copy_to_device(np.array([self.n], np.int64))
+        self._launch("eddy_viscosity_check", self.n, self.f["eta_sfs"], self._flag)
+        i = int(self._flag.copy_to_host()[0])
+        if i >= self.n:
+            return None
+        ids = self.f["ids"][i:i + 1].copy_to_host()
+        e = self.f["eta_sfs"][i:i + 1].copy_to_host()
+        return int(ids[0]), float(e[0])
+
+    def forces(self, velocity, mass):
+        f = self.f
+        self._timed("forces", self._launch, "forces", self.n, f["x"], f["ids"], f["H"],
+                    f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
+                    f["J"], f["eta_sfs"], f[mass], *self._walk(), self.params, f["force"],
+                    f["vsig"], f["mdot"], f["acc"])
+
+    # -- integrator ------------------------------------------------------------------------------
+    def kick(self, h, out="v"):
+        f = self.f
+        self._launch("kick", self.n, f["v"], f["acc"], float(h), f[out])
+
+    def drift(self, dt):
+        f = self.f
+        self._launch("drift", self.n, f["x"], f["v"], float(dt), self.box)
+
+    def eulerian_predict(self, dt):
+        f = self.f
+        self._launch("eulerian_predict", self.n, f["m"], f["v"], f["force"], f["mdot"],
+                     float(dt), f["m_pred"], f["v_pred"], f["m_half"], f["P_half"])
+
+    def eulerian_correct(self, dt):
+        f = self.f
+        self._launch("eulerian_correct", self.n, f["m_half"], f["P_half"], f["force"],
+                     f["mdot"], float(dt), f["m"], f["v"], f["acc"])
+
+    def summary(self):
+        f = self.f
+        self._launch("summary", self.n, f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"],
+                     f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], self.params,
+                     self._sums, self._mins, self._maxs, blocks=REDUCE_BLOCKS)
+        return self.combine_summary(self._sums.copy_to_host(), self._mins.copy_to_host(),
+                                    self._maxs.copy_to_host())
+
+    def interacting_pairs(self):
+        """Ordered interacting pairs, counted on the host from a copy of x and H (a
+        benchmark figure only)."""
+        from .cpu import count_interacting
+        x, H = (self.f[k].copy_to_host() for k in ("x", "H"))
+        nl = nb.neighbour_list(x, H, self.box_array)
+        return int(count_interacting(x, self.box, nl.start, nl.end, nl.nbr, H))

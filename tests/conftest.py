@@ -1,3 +1,10 @@
+import os
+
+# The CUDA backend's tests run under numba's CUDA simulator unless a run asks for the real
+# device (NUMBA_ENABLE_CUDASIM=0, as benchmarks/gpu_check.sh does).  numba reads the
+# variable when it is first imported, so it is set before anything imports numba.
+os.environ.setdefault("NUMBA_ENABLE_CUDASIM", "1")
+
 import numpy as np
 import pytest
 

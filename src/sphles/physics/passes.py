@@ -333,9 +333,10 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt):
             and math.isfinite(H)):
         bad = 1.0
     v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    # float64 throughout, so that the three tuples are homogeneous in any precision.
-    sums = (float(m), float(m * v2), float(m * v[0]), float(m * v[1]), float(m * v[2]),
-            float(vol * vorticity_squared(J)),
-            float(vol * eta_sfs * deviatoric_strain_squared(J)), bad)
-    return (sums, (float(rho), float(H), float(dt)),
-            (float(rho), float(math.sqrt(v2)), float(kappa), float(H)))
+    # float64 throughout (1.0 * promotes float32), so that the three tuples are homogeneous
+    # in any precision.
+    sums = (1.0 * m, 1.0 * (m * v2), 1.0 * (m * v[0]), 1.0 * (m * v[1]), 1.0 * (m * v[2]),
+            1.0 * (vol * vorticity_squared(J)),
+            1.0 * (vol * eta_sfs * deviatoric_strain_squared(J)), bad)
+    return (sums, (1.0 * rho, 1.0 * H, 1.0 * dt),
+            (1.0 * rho, 1.0 * math.sqrt(v2), 1.0 * kappa, 1.0 * H))

@@ -1,0 +1,194 @@
+"""The CUDA backend against the CPU backend, on tiny N (numba's CUDA simulator in CI; the real
+GPU when NUMBA_ENABLE_CUDASIM=0 on a machine with one, as benchmarks/gpu_check.sh runs it).
+
+Both backends evaluate the same physics functions; they differ in neighbour search (Verlet
+list vs. device cell grid), summation order, pair evaluation (scatter once vs. gather twice)
+and, on a GPU, FMA contraction.  Each of these changes results at round-off only, so fields
+must agree to 1e-12 relative to their largest magnitude (float64).
+"""
+import os
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from sphles import Simulation, load_config
+from sphles.cli import main as cli_main
+
+import numba
+
+SIM = bool(numba.config.ENABLE_CUDASIM)
+
+
+def _gpu_or_simulator():
+    if SIM:
+        return True
+    from numba import cuda
+    return cuda.is_available()
+
+
+pytestmark = pytest.mark.skipif(not _gpu_or_simulator(),
+                                reason="NUMBA_ENABLE_CUDASIM=0 and no CUDA device")
+
+FIELDS = ("rho", "vol", "n", "kappa", "B", "grad_rho", "grad_p", "J", "eta_sfs", "vsig")
+TOL = 1e-12
+
+BASE = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
+        "run.progress_interval=1000"]
+
+
+def _pair(*over):
+    cpu = Simulation(load_config(None, BASE + list(over) + ["run.backend=cpu"]))
+    gpu = Simulation(load_config(None, BASE + list(over) + ["run.backend=cuda"]))
+    return cpu, gpu
+
+
+def _relative_differences(a, b):
+    """{quantity: max |a - b| / max |a|} over every field and the state, matched by id."""
+    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
+    out = {}
+    arrays = [(k, getattr(a.state, k)[ia], getattr(b.state, k)[ib]) for k in ("x", "v", "m", "H")]
+    arrays += [(k, a.fields[k][ia], b.fields[k][ib]) for k in FIELDS]
+    arrays += [("acc", a.acc[ia], b.acc[ib]), ("force", a.force[ia], b.force[ib])]
+    for k, A, B in arrays:
+        scale = float(np.max(np.abs(A)))
+        d = float(np.max(np.abs(A - B)))
+        out[k] = d / scale if scale > 0 else d
+    return out
+
+
+def _assert_close(a, b, tol=TOL):
+    d = _relative_differences(a, b)
+    bad = {k: v for k, v in d.items() if not v <= tol}
+    assert not bad, f"fields differ beyond {tol:g}: {bad}"
+
+
+def test_every_pass_matches_cpu_at_the_first_evaluation():
+    """H solve, volumes, gradients, eddy viscosity, forces and dt on a jittered lattice
+    (Smagorinsky: the sigma model vanishes on the initial, two-dimensional TGV)."""
+    cpu, gpu = _pair("sfs.model=smagorinsky", "sfs.filter_width=1")
+    assert np.max(gpu.fields["eta_sfs"]) > 0          # the model really acts here
+    _assert_close(cpu, gpu)
+    assert gpu.dt == pytest.approx(cpu.dt, rel=TOL)
+    for k, v in cpu.summary.items():
+        assert gpu.summary[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
+
+
+def test_three_steps_match_cpu_and_conserve_mass_and_momentum():
+    cpu, gpu = _pair()
+    m0 = gpu.state.m[np.argsort(gpu.state.ids)].copy()
+    p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
+    for _ in range(3):
+        cpu.step()
+        gpu.step()
+        assert gpu.last_dt == pytest.approx(cpu.last_dt, rel=TOL)
+    _assert_close(cpu, gpu)
+    assert np.array_equal(gpu.state.m[np.argsort(gpu.state.ids)], m0)
+    p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
+    # gather form: every pair is computed by both particles, bit for bit the same
+    assert np.max(np.abs(gpu.force.sum(axis=0))) < 1e-13 * np.abs(gpu.force).sum()
+
+
+def test_eulerian_frame_step_matches_cpu():
+    cpu, gpu = _pair("scheme.frame=eulerian")
+    cpu.step()
+    gpu.step()
+    _assert_close(cpu, gpu)
+    assert np.array_equal(np.sort(gpu.state.x, axis=0), np.sort(cpu.state.x, axis=0))
+
+
+def test_float32_on_both_backends_against_float64():
+    cpu32, gpu32 = _pair("run.precision=float32")
+    ref = Simulation(load_config(None, BASE + ["run.backend=cpu"]))
+    assert gpu32.state.x.dtype == np.float32
+    for s in (cpu32, gpu32, ref):
+        s.step()
+    ev = {k: 0.5 * s.summary["two_e_kin"] for k, s in
+          (("cpu32", cpu32), ("gpu32", gpu32), ("ref", ref))}
+    assert abs(ev["gpu32"] - ev["cpu32"]) < 1e-6 * ev["ref"]
+    assert abs(ev["gpu32"] - ev["ref"]) < 1e-5 * ev["ref"]
+    d = _relative_differences(cpu32, gpu32)
+    assert max(d.values()) < 1e-4, d
+
+
+def _run(tmp_path, name, *over):
+    out = tmp_path / name
+    rc = cli_main(["run", "examples/taylor_green_paper.toml", "--output", str(out), "--force",
+                   "--set", "case.n=8", "--set", "run.progress_interval=1000"]
+                  + [a for o in over for a in ("--set", o)])
+    assert rc == 0
+    return out
+
+
+def _last_snapshot(run_dir):
+    with h5py.File(sorted(run_dir.glob("snapshot_*.h5"))[-1], "r") as h:
+        return {k: h["PartType0"][k][()] for k in h["PartType0"]}, dict(h["Header"].attrs)
+
+
+@pytest.fixture
+def in_repo(monkeypatch):
+    monkeypatch.chdir(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def test_command_line_run_on_cuda_gives_the_cpu_snapshot(tmp_path, in_repo):
+    a = _run(tmp_path, "cpu", "run.max_steps=3", "run.backend=cpu")
+    b = _run(tmp_path, "cuda", "run.max_steps=3", "run.backend=cuda")
+    (sa, ha), (sb, hb) = _last_snapshot(a), _last_snapshot(b)
+    assert ha["Time"] == pytest.approx(hb["Time"], rel=1e-13) and hb["Step"] == 3
+    assert set(sa) == set(sb)
+    assert np.array_equal(sa["ParticleIDs"], sb["ParticleIDs"])
+    for k in sa:
+        scale = max(float(np.max(np.abs(sa[k]))), 1e-300)
+        assert np.max(np.abs(sa[k] - sb[k])) <= TOL * scale, k
+    for p in (b / "series.csv", b / "checkpoint.h5", b / "snapshots.xmf"):
+        assert p.exists()
+    ca = np.genfromtxt(a / "series.csv", delimiter=",", names=True)
+    cb = np.genfromtxt(b / "series.csv", delimiter=",", names=True)
+    assert np.allclose(ca["e_v"], cb["e_v"], rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("first,second", [("cuda", "cpu"), ("cpu", "cuda")])
+def test_checkpoint_resumes_on_the_other_backend(tmp_path, in_repo, first, second):
+    ref = _run(tmp_path, "ref", "run.max_steps=4", "run.backend=cpu")
+    out = _run(tmp_path, "split", "run.max_steps=2", f"run.backend={first}")
+    rc = cli_main(["run", "--resume", str(out), "--set", "run.max_steps=4",
+                   "--set", f"run.backend={second}"])
+    assert rc == 0
+    (sa, _), (sb, hb) = _last_snapshot(ref), _last_snapshot(out)
+    assert hb["Step"] == 4
+    for k in ("Coordinates", "Velocities", "Density", "SmoothingLength"):
+        scale = float(np.max(np.abs(sa[k])))
+        assert np.max(np.abs(sa[k] - sb[k])) <= TOL * scale, k
+
+
+_PTX_SCRIPT = r"""
+import sys, numpy as np
+import numba.cuda.dispatcher as dispatcher
+
+class StandInDevice:          # nested device functions ask for the current device's cc
+    compute_capability = (9, 0)
+
+dispatcher.get_current_device = lambda: StandInDevice()
+from sphles.backends import cuda as cb
+from sphles.sfs import get_model
+models = [get_model(m).function for m in ("sigma", "smagorinsky", "wale", "vreman")]
+for real in (np.float64, np.float32):
+    ptx = cb.compile_ptx_all(real, cc=(9, 0), sfs_functions=models)
+    assert all(".entry" in p for p in ptx.values())
+    print(np.dtype(real).name, len(ptx))
+"""
+
+
+def test_every_kernel_compiles_to_ptx_without_a_gpu():
+    """The simulator runs Python, so it cannot tell whether a kernel compiles: lower every
+    kernel through NVVM for sm_90 in both precisions."""
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="0")
+    r = subprocess.run([sys.executable, "-c", _PTX_SCRIPT], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    n = len(__import__("sphles.backends.cuda", fromlist=["KERNELS"]).KERNELS) + 4
+    assert f"float64 {n}" in r.stdout and f"float32 {n}" in r.stdout

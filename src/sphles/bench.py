@@ -41,12 +41,28 @@ def simulation_bytes(sim):
     return sim.backend.array_bytes()
 
 
+def device_memory(sim):
+    """(bytes in use on the GPU, total) for the CUDA backend, else None.  numba keeps no
+    peak counter; the figure is taken after the timed steps, when every field and the
+    largest temporary buffers of the grid rebuild have been allocated."""
+    if sim.backend.name != "cuda":
+        return None
+    from numba import cuda
+    try:
+        free, total = cuda.current_context().get_memory_info()
+    except Exception:
+        return None
+    if not (np.isfinite(free) and np.isfinite(total)):
+        return None                 # the simulator has no device memory to report
+    return int(total - free), int(total)
+
+
 def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=3,
-               extra=()):
+               extra=(), backend="cpu"):
     from .config import load_config
     from .integrate import Simulation
     over = [f"case.n={n}", f"scheme.n_ngb={n_ngb}", f"run.precision={precision}",
-            f"run.threads={threads}"] + list(extra)
+            f"run.threads={threads}", f"run.backend={backend}"] + list(extra)
     sim = Simulation(load_config(None, over))
     sim.step()                                   # compile and warm up
     blocks, passes = [], []
@@ -62,8 +78,11 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
     per_pass = {k: statistics.median(p.get(k, 0.0) for p in passes) for k in keys}
     pairs = interacting_pairs(sim)
     N = sim.state.n
+    mem = device_memory(sim)
     return {
-        "n": n, "N": N, "n_ngb": n_ngb, "precision": precision,
+        "n": n, "N": N, "n_ngb": n_ngb, "precision": precision, "backend": backend,
+        "gpu_memory_used_bytes": mem[0] if mem else None,
+        "gpu_memory_total_bytes": mem[1] if mem else None,
         "threads": numba.get_num_threads(),
         "seconds_per_step": sps,
         "particle_updates_per_second": N / sps,
@@ -90,10 +109,13 @@ def run_and_report(args):
     threads = args.threads if isinstance(args.threads, list) else [args.threads]
     for n in args.n:
         for th in threads:
-            r = bench_case(n, args.n_ngb, args.precision, th, args.steps, args.repeats)
+            r = bench_case(n, args.n_ngb, args.precision, th, args.steps, args.repeats,
+                           backend=getattr(args, "backend", "cpu"))
             results["cases"].append(r)
+            where = (f"{r['threads']} threads" if r["backend"] == "cpu"
+                     else f"backend {r['backend']}")
             print(f"\n{n}^3 = {r['N']} particles, N_ngb = {r['n_ngb']:g}, {r['precision']}, "
-                  f"{r['threads']} threads")
+                  f"{where}")
             print(f"  seconds per step        {r['seconds_per_step']:.4f}")
             print(f"  particle updates / s    {r['particle_updates_per_second'] / 1e6:.3f} M")
             print(f"  pair evaluations / s    {r['pair_evaluations_per_second'] / 1e6:.2f} M "
@@ -103,6 +125,10 @@ def run_and_report(args):
                 print(f"    {k:18s} {v:.4f} s  ({100 * v / r['seconds_per_step']:.0f} %)")
             print(f"  arrays                  {r['array_bytes_per_particle']:.0f} B per particle")
             print(f"  peak memory (process)   {r['peak_memory_mb']:.0f} MB")
+            if r["gpu_memory_used_bytes"]:
+                print(f"  GPU memory in use       {r['gpu_memory_used_bytes'] / 2**30:.2f} GiB "
+                      f"of {r['gpu_memory_total_bytes'] / 2**30:.1f} "
+                      f"({r['gpu_memory_used_bytes'] / r['N']:.0f} B per particle)")
     cases = results["cases"]
     for n in args.n:
         by_t = {c["threads"]: c for c in cases if c["n"] == n}

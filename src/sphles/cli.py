@@ -154,6 +154,8 @@ def build_parser():
     b.add_argument("--precision", choices=("float64", "float32"), default="float64")
     b.add_argument("--threads", type=int, nargs="+", default=[0],
                    help="thread counts to run (0: all); e.g. --threads 1 2")
+    b.add_argument("--backend", choices=("cpu", "cuda"), default="cpu",
+                   help="backend to time (cuda: one GPU; pip install -e .[cuda])")
     b.add_argument("--steps", type=int, default=5)
     b.add_argument("--repeats", type=int, default=3)
     b.add_argument("--json", help="write the results as JSON to this path")

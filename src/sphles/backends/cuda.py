@@ -255,6 +255,23 @@ def _k_density(x, H, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
         cuda.atomic.add(bad, 0, 1)
 
 
+def _k_count_pairs(x, H, cell_flat, rank, start, box, g, total):
+    """Ordered pairs with r_ij < max(H_i, H_j) (a benchmark figure)."""
+    x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    cnt = 0
+    for q in range(visit_total(g)):
+        c = rank[visited_cell(q, cell_flat[i], g)]
+        for j in range(start[c], start[c + 1]):
+            if j != i:
+                _, _, _, r2 = separation(x, i, j, box)
+                if interacts(r2, H[i], H[j]):
+                    cnt += 1
+    cuda.atomic.add(total, 0, cnt)
+
+
 def _k_volumes(m, n, rho, vol):
     i = cuda.grid(1)
     if i < m.shape[0]:
@@ -481,6 +498,7 @@ KERNELS = {
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
     "density": (_k_density, ("r2", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid", "f",
                              "prm")),
+    "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1")),
     "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
                                  "prm", "r2", "r1", "r2", "r2", "r2")),
@@ -528,6 +546,9 @@ def _same_type(actual, declared):
 
 
 # -- the backend ------------------------------------------------------------------------------
+_COMPILED = {}
+
+
 class CUDABackend(Backend):
     """Fields are device arrays in cell order; the cell grid is rebuilt on the device."""
 
@@ -538,7 +559,6 @@ class CUDABackend(Backend):
         if not SIMULATOR and not cuda.is_available():
             raise RuntimeError("run.backend = 'cuda' needs an NVIDIA GPU with a working "
                                "driver (or NUMBA_ENABLE_CUDASIM=1 for the simulator)")
-        self._compiled = {}
         eulerian_only = {"m_pred", "m_half", "P_half"}
         self.f = {}
         for fd in FIELDS:
@@ -568,15 +588,19 @@ class CUDABackend(Backend):
 
     # -- launching --------------------------------------------------------------------------
     def _kernel(self, name):
-        k = self._compiled.get(name)
+        """The compiled kernel and its declared signature; compiled once per process for
+        each precision (and SFS model), on first use."""
+        model = self.sfs_function if name == "eddy_viscosity" else None
+        key = (name, np.dtype(self.dtype).str, model)
+        k = _COMPILED.get(key)
         if k is None:
-            if name == "eddy_viscosity":
-                fn, kinds = _make_eddy_viscosity_kernel(self.sfs_function), EDDY_VISCOSITY_KINDS
+            if model is not None:
+                fn, kinds = _make_eddy_viscosity_kernel(model), EDDY_VISCOSITY_KINDS
             else:
                 fn, kinds = KERNELS[name]
             sig = signature(kinds, self.dtype)
             k = (cuda.jit(fn) if SIMULATOR else cuda.jit(sig)(fn), sig)
-            self._compiled[name] = k
+            _COMPILED[key] = k
         return k
 
     def _launch(self, name, n, *args, threads=TPB, blocks=None):
@@ -779,9 +803,7 @@ class CUDABackend(Backend):
                                     self._maxs.copy_to_host())
 
     def interacting_pairs(self):
-        """Ordered interacting pairs, counted on the host from a copy of x and H (a
-        benchmark figure only)."""
-        from .cpu import count_interacting
-        x, H = (self.f[k].copy_to_host() for k in ("x", "H"))
-        nl = nb.neighbour_list(x, H, self.box_array)
-        return int(count_interacting(x, self.box, nl.start, nl.end, nl.nbr, H))
+        """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""
+        self._flag.copy_to_device(np.zeros(1, np.int64))
+        self._launch("count_pairs", self.n, self.f["x"], self.f["H"], *self._walk(), self._flag)
+        return int(self._flag.copy_to_host()[0])

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Device check of the CUDA backend: at most about 8 minutes on one H100.
+#
+#   bash benchmarks/gpu_check.sh          # on a machine with an NVIDIA GPU
+#   bash benchmarks/gpu_check.sh --tiny   # the same steps at tiny N under the CUDA simulator
+#
+# 1. the CUDA tests on the device (tests/test_cuda.py);
+# 2. sphles bench --backend cuda at 64^3, 128^3, 256^3 (float64; 128^3 also float32) and
+#    512^3 if it fits in the GPU's memory: s/step, pair evaluations/s, bytes per particle,
+#    GPU memory in use;
+# 3. 20 steps at 32^3 on GPU and CPU, compared field by field;
+# 4. a 128^3 Taylor-Green run for the time left, its series compared with the CPU's at
+#    equal steps.
+# Everything is written to $OUT (default ./gpu_check_out); the summary is printed last.
+set -u
+cd "$(dirname "$0")/.."
+OUT=${OUT:-$PWD/gpu_check_out}
+mkdir -p "$OUT"
+export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
+# the project venv where there is one (make test creates it), else the machine's python3
+if [ -x .venv/bin/python ]; then PY=${PYTHON:-.venv/bin/python}; else PY=${PYTHON:-python3}; fi
+T0=$(date +%s)
+elapsed() { echo $(( $(date +%s) - T0 )); }
+
+if [ "${1:-}" = "--tiny" ]; then
+    export NUMBA_ENABLE_CUDASIM=1
+    BENCH="8"; BENCH32="8"; CMP_N=8; CMP_STEPS=2; SERIES_N=8; SERIES_S=5; CPU_STEPS=2
+    BIG=""; TEST_ARGS="-k three_steps or ptx"; T_TEST=600; T_BENCH=600; BSTEPS="--steps 1 --repeats 1"
+else
+    export NUMBA_ENABLE_CUDASIM=0
+    BENCH="64 128 256"; BENCH32="128"; CMP_N=32; CMP_STEPS=20; SERIES_N=128; SERIES_S=90
+    CPU_STEPS=8; BIG=512; TEST_ARGS=""; T_TEST=150; T_BENCH=200; BSTEPS="--steps 5 --repeats 3"
+    nvidia-smi > "$OUT/nvidia-smi.txt" 2>&1 || echo "no nvidia-smi" > "$OUT/nvidia-smi.txt"
+fi
+
+echo "== 1. CUDA tests ($(elapsed) s)"
+timeout "$T_TEST" $PY -m pytest -q -p no:cacheprovider tests/test_cuda.py ${TEST_ARGS:+-k "${TEST_ARGS#-k }"} \
+    > "$OUT/tests.txt" 2>&1
+echo "tests exit $?: $(tail -1 "$OUT/tests.txt")"
+
+echo "== 2. bench ($(elapsed) s)"
+timeout "$T_BENCH" $PY -m sphles.cli bench --backend cuda --n $BENCH $BSTEPS \
+    --json "$OUT/bench_f64.json" > "$OUT/bench_f64.txt" 2>&1
+echo "bench float64 exit $?"
+timeout 120 $PY -m sphles.cli bench --backend cuda --n $BENCH32 --precision float32 $BSTEPS \
+    --json "$OUT/bench_f32.json" > "$OUT/bench_f32.txt" 2>&1
+echo "bench float32 exit $?"
+if [ -n "$BIG" ]; then
+    FITS=$($PY - <<'PY'
+from numba import cuda
+free, total = cuda.current_context().get_memory_info()
+print(1 if 540 * 512**3 < 0.95 * free else 0)
+PY
+)
+    if [ "$FITS" = "1" ]; then
+        timeout 150 $PY -m sphles.cli bench --backend cuda --n 512 --steps 2 --repeats 1 \
+            --json "$OUT/bench_512.json" > "$OUT/bench_512.txt" 2>&1
+        echo "bench 512^3 exit $?"
+    else
+        echo "512^3 does not fit in the free GPU memory" | tee "$OUT/bench_512.txt"
+    fi
+fi
+
+echo "== 3. $CMP_N^3, $CMP_STEPS steps, GPU vs CPU ($(elapsed) s)"
+timeout 120 $PY benchmarks/gpu_check.py compare --n $CMP_N --steps $CMP_STEPS \
+    --json "$OUT/compare.json" > "$OUT/compare.txt" 2>&1
+echo "compare exit $?"
+
+LEFT=$(( 450 - $(elapsed) ))
+[ "$LEFT" -lt "$SERIES_S" ] && SERIES_S=$(( LEFT > 20 ? LEFT - 10 : 10 ))
+echo "== 4. $SERIES_N^3 run, ${SERIES_S} s on the GPU ($(elapsed) s)"
+timeout $(( SERIES_S + 150 )) $PY benchmarks/gpu_check.py series --n $SERIES_N \
+    --seconds "$SERIES_S" --cpu-steps $CPU_STEPS --json "$OUT/series.json" \
+    > "$OUT/series.txt" 2>&1
+echo "series exit $?"
+
+echo "== summary ($(elapsed) s)"
+tail -3 "$OUT/tests.txt"
+grep -hE "^[0-9]+\^3|seconds per step|pair evaluations|B per particle|GPU memory" \
+    "$OUT"/bench_*.txt
+cat "$OUT/compare.txt" | tail -3
+cat "$OUT/series.txt"

@@ -49,7 +49,7 @@ if [ -n "$BIG" ]; then
     FITS=$($PY - <<'PY'
 from numba import cuda
 free, total = cuda.current_context().get_memory_info()
-print(1 if 540 * 512**3 < 0.95 * free else 0)
+print(1 if 600 * 512**3 < 0.95 * free else 0)
 PY
 )
     if [ "$FITS" = "1" ]; then

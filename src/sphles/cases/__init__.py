@@ -1,6 +1,6 @@
 """Initial conditions.  Each case returns a :class:`~sphles.state.ParticleState` (float64).
 
-- ``taylor_green``: the 3-D Taylor-Green vortex of the paper (section 4; METHOD.md section 7).
+- ``taylor_green``: the 3-D Taylor-Green vortex of the paper (section 4; docs/method.md section 7).
 - ``taylor_green_2d``: the 2-D Taylor-Green vortex, an exact Navier-Stokes solution, on a
   thin periodic third dimension.
 - ``sound_wave``: a small-amplitude plane sound wave travelling in +x (thin y, z).

@@ -1,1 +1,1 @@
-"""Diagnostics of the paper (section 4-5; METHOD.md section 8)."""
+"""Diagnostics of the paper (section 4-5; docs/method.md section 8)."""

@@ -1,4 +1,4 @@
-"""Volume-averaged energy and dissipation (paper section 4; METHOD.md section 8)."""
+"""Volume-averaged energy and dissipation (paper section 4; docs/method.md section 8)."""
 import numpy as np
 
 

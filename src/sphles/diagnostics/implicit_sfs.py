@@ -1,4 +1,4 @@
-"""Implicit subfilter stress and the R-index (paper eqs. 4.6, 4.7; METHOD.md section 8).
+"""Implicit subfilter stress and the R-index (paper eqs. 4.6, 4.7; docs/method.md section 8).
 
     tau_imp_i = - sum_j (v_j - v_i)(v_j - v_i)^T W(r_ij, H_i) m_j                    (4.6)
     R_i       = |tau_imp_i|_F / (|tau_imp_i|_F + |rho_i v_i v_i^T|_F)                 (4.7)

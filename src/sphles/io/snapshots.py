@@ -4,14 +4,16 @@
 MassTable, NumFilesPerSnapshot, Redshift, Flag_DoublePrecision, plus sphles' own
 (BoxLengths for non-cubic boxes, Step).  ``PartType0`` datasets: Coordinates, Velocities,
 Masses, Density, SmoothingLength (the kernel support radius H, as in GIZMO), ParticleIDs,
-Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient.
-Particles are written in ParticleIDs order.
+Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient:
+every field of the scheme's registry (``scheme.FIELDS``) that names a dataset.  Particles are
+written in ParticleIDs order.
 """
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from ..scheme import FIELDS
 from .atomic import atomic_path
 
 REQUIRED = ("Coordinates", "Velocities", "Masses")
@@ -23,12 +25,12 @@ class SnapshotError(ValueError):
 
 def write_snapshot(path, sim):
     """Write the simulation's current state to ``path`` atomically."""
-    st, f = sim.state, sim.fields
-    acc = sim.acc
-    order = np.argsort(st.ids, kind="stable")
+    names = [fd.name for fd in FIELDS if fd.snapshot is not None]
+    arrays = dict(zip(names, sim.host(*names)))
+    order = np.argsort(arrays["ids"], kind="stable")
     fl = sim.cfg.fluid
-    p = fl.p_ref + fl.c_s ** 2 * (f["rho"] - fl.rho_ref)
-    n = st.n
+    p = fl.p_ref + fl.c_s ** 2 * (arrays["rho"] - fl.rho_ref)
+    n = len(order)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h:
             hd = h.create_group("Header")
@@ -42,20 +44,19 @@ def write_snapshot(path, sim):
             hd.attrs["MassTable"] = np.zeros(6)
             hd.attrs["NumFilesPerSnapshot"] = 1
             hd.attrs["Redshift"] = 0.0
-            hd.attrs["Flag_DoublePrecision"] = int(st.x.dtype == np.float64)
+            hd.attrs["Flag_DoublePrecision"] = int(arrays["x"].dtype == np.float64)
             hd.attrs["Step"] = int(sim.step_count)
             g = h.create_group("PartType0")
-            g["Coordinates"] = st.x[order]
-            g["Velocities"] = st.v[order]
-            g["Masses"] = st.m[order]
-            g["Density"] = f["rho"][order]
-            g["SmoothingLength"] = st.H[order]
-            g["ParticleIDs"] = st.ids[order].astype(np.uint64)
+            for fd in FIELDS:
+                if fd.snapshot is None:
+                    continue
+                a = arrays[fd.name][order]
+                if fd.name == "ids":
+                    a = a.astype(np.uint64)
+                elif fd.components == 9:
+                    a = a.reshape(n, 3, 3)
+                g[fd.snapshot] = a
             g["Pressure"] = p[order]
-            g["Acceleration"] = acc[order]
-            g["EddyViscosity"] = f["eta_sfs"][order]
-            g["ConditionNumber"] = f["kappa"][order]
-            g["VelocityGradient"] = f["J"][order].reshape(n, 3, 3)
     return Path(path)
 
 

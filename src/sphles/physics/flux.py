@@ -4,7 +4,7 @@ Paper eq. (4.2): M_i dv_i/dt = sum_j [-p*_ij A_ij + (tau_visc + tau_SFS)_ij A_ij
 Composition of the pure pieces in geometry, gradients, riemann and viscosity:
 face area -> reconstruction to the face midpoint with the limited gradients -> pairwise
 limiter -> Riemann problem in the frame moving with v_f = (v_a + v_b)/2 along n = A/|A| ->
-pressure and viscous momentum flux (METHOD.md sections 2-5).
+pressure and viscous momentum flux (docs/method.md sections 2-5).
 
 Particle data are passed as tuples:
   P = (V, H, rho, p, vx, vy, vz), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
@@ -155,7 +155,7 @@ def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, 
 
 @physics
 def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_s):
-    """v_sig,ij = 2 c_s - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i (METHOD.md section 6)."""
+    """v_sig,ij = 2 c_s - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i (docs/method.md section 6)."""
     w = (dvx * dx + dvy * dy + dvz * dz) / r
     return 2.0 * c_s - min(0.0, w)
 

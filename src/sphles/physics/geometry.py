@@ -1,6 +1,6 @@
 """Smoothing length, number density, MLS matrices and effective faces.
 
-Notation of Hopkins (2015, MNRAS 450, 53, section 2) with METHOD.md section 1-2:
+Notation of Hopkins (2015, MNRAS 450, 53, section 2) with docs/method.md section 1-2:
 x_ij = x_j - x_i (minimum image), H_i the kernel support radius, n_i = sum_j W(r_ij, H_i)
 (self term included), V_i = 1/n_i, E_i = sum_{j!=i} W(r_ij, H_i) x_ij x_ij^T, B_i = E_i^-1 and
 A_ij = V_i W(r_ij, H_i) B_i x_ij + V_j W(r_ij, H_j) B_j x_ij  (Hopkins 2015, eq. 18).
@@ -11,7 +11,7 @@ import math
 
 from ..jit import physics
 
-#: Largest condition number accepted for E before it is regularised (METHOD.md section 2).
+#: Largest condition number accepted for E before it is regularised (docs/method.md section 2).
 KAPPA_MAX = 1.0e4
 #: 4 pi / 3
 FOUR_PI_3 = 4.0 * math.pi / 3.0
@@ -91,7 +91,7 @@ def sym3_frobenius(m):
 
 @physics
 def mls_inverse(E):
-    """B = E^-1 with the conditioning safeguard of METHOD.md section 2.
+    """B = E^-1 with the conditioning safeguard of docs/method.md section 2.
 
     kappa = max(1, ||E||_F ||E^-1||_F / 3).  If kappa > 1e4 (or E is singular), add eps I with
     eps = 1.05 tr(E) / (3 1e4), growing eps by 1.2x until kappa < 1e4.  Returns (B, kappa),
@@ -131,7 +131,7 @@ def face_area(dx, dy, dz, r, Vi, Wi, dWi, Bi, Vj, Wj, dWj, Bj):
 
     A_ij = (V_i W(r, H_i) B_i + V_j W(r, H_j) B_j) x_ij with x_ij = (dx, dy, dz) = x_j - x_i.
     Falls back to the SPH-like face -(V_i^2 dW_i/dr + V_j^2 dW_j/dr) x_ij / r when
-    A_ij . x_ij < 0 (METHOD.md section 2).  Swapping (i, j) and negating x_ij gives -A_ij
+    A_ij . x_ij < 0 (docs/method.md section 2).  Swapping (i, j) and negating x_ij gives -A_ij
     bit for bit: every operation is symmetric in the two particles' terms.
     """
     ax, ay, az = sym3_apply(Bi, dx, dy, dz)

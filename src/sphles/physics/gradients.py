@@ -1,11 +1,11 @@
 """Second-order MLS gradients and the two slope limiters of MFM.
 
-Gradient (Hopkins 2015, eq. 7 with METHOD.md section 3):
+Gradient (Hopkins 2015, eq. 7 with docs/method.md section 3):
     grad f_i = B_i sum_j W(r_ij, H_i) x_ij (f_j - f_i),
 exact for linear fields on any particle arrangement.
 
 Per-particle limiter (Hopkins 2015, App. B, eq. B1-B3) and pairwise face limiter (App. B,
-eq. B4-B5), with the constants selected by ``slope_limiter_tolerance`` (METHOD.md section 3).
+eq. B4-B5), with the constants selected by ``slope_limiter_tolerance`` (docs/method.md section 3).
 """
 import math
 
@@ -25,7 +25,7 @@ LIMITER_CONSTANTS = {
 @physics
 def limiter_alpha(kappa, alpha_factor):
     """alpha = 0.25, raised to min(0.5, 0.25 + 0.25 (kappa - 100)/100) for kappa > 100,
-    times the tolerance factor (METHOD.md section 3)."""
+    times the tolerance factor (docs/method.md section 3)."""
     a = 0.25
     if kappa > 100.0:
         a = min(0.5, 0.25 + 0.25 * (kappa - 100.0) / 100.0)

@@ -1,4 +1,4 @@
-"""Approximate Riemann solvers for the MFM momentum flux (METHOD.md section 4).
+"""Approximate Riemann solvers for the MFM momentum flux (docs/method.md section 4).
 
 States are one-dimensional along the face normal n, in the frame of the face: rho, normal
 velocity v, pressure p on the left (particle i) and right (particle j) side; the sound speed

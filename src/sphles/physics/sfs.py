@@ -1,4 +1,4 @@
-"""Eddy-viscosity subfilter-stress models (paper eq. 4.4; METHOD.md section 5).
+"""Eddy-viscosity subfilter-stress models (paper eq. 4.4; docs/method.md section 5).
 
 Every model has the signature ``model(J, rho, delta, C) -> eta_SFS`` with J the velocity
 gradient as a row-major 9-tuple (J[3a+b] = dv_a/dx_b), rho the density, delta the filter

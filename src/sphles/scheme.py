@@ -82,9 +82,10 @@ def fields_with_role(*roles):
     return tuple(f.name for f in FIELDS if f.role in roles)
 
 
-#: Fields that travel with a particle when the particles are re-sorted (scratch is
-#: recomputed before it is read).
-SORTED_FIELDS = fields_with_role("conserved", "carried", "derived")
+#: Fields that travel with a particle when the particles are re-sorted.  Derived and scratch
+#: fields are recomputed after every re-sort before anything reads them (the re-sort happens
+#: at the neighbour upkeep, before the evaluation), so they are not moved.
+SORTED_FIELDS = fields_with_role("conserved", "carried")
 #: Fields a checkpoint holds: enough to continue a step bit for bit.
 CHECKPOINT_FIELDS = fields_with_role("conserved", "carried")
 

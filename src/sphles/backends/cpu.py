@@ -110,7 +110,8 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                fbuf, vbuf, force, vsig, mdot, acc):
     """Pass 'forces': F_i, dm_i/dt, v_sig,i and dv_i/dt = F_i / m_i.
 
-    Each list entry j > i is evaluated once and its flux added to i and subtracted from j
+    Each pair is evaluated once, by the particle of the lower id (so with the operands in id
+    order, as on every backend), and its flux added to it and subtracted from the other
     (half the work of a gather).  fbuf (FORCE_CHUNKS, N, 4) and vbuf (FORCE_CHUNKS, N) are
     scratch buffers.
     """
@@ -132,21 +133,14 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
             vs = c2
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
-                if j <= i:
-                    continue
+                if ids[j] <= idi:
+                    continue        # the particle of the lower id evaluates the pair
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
                 Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
                                 prm.p_ref, prm.c_s)
-                if idi < ids[j]:
-                    Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
-                else:
-                    Fm, Fx, Fy, Fz, w = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
-                    Fm = -Fm
-                    Fx = -Fx
-                    Fy = -Fy
-                    Fz = -Fz
+                Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
                 fx += Fx
                 fy += Fy
                 fz += Fz

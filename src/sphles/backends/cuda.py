@@ -353,18 +353,16 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, ran
                 continue
             Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
                             prm.p_ref, prm.c_s)
+            # operands in id order, one call site (one inlined copy of the flux)
             if idi < ids[j]:
-                Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
-                fm += Fm
-                fx += Fx
-                fy += Fy
-                fz += Fz
+                Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
             else:
-                Fm, Fx, Fy, Fz, w = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
-                fm -= Fm
-                fx -= Fx
-                fy -= Fy
-                fz -= Fz
+                Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
+            Fm, Fx, Fy, Fz, w = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
+            fm += sgn * Fm
+            fx += sgn * Fx
+            fy += sgn * Fy
+            fz += sgn * Fz
             vs = max(vs, w)
     force[i, 0] = fx
     force[i, 1] = fy

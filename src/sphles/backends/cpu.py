@@ -20,11 +20,12 @@ from ..jit import loop
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
-                              density_pair, displacement_squared, drift, eulerian_correct, eulerian_predict,
-                              face_state, filter_width, force_finish, force_pair,
-                              gradient_finish, gradient_init, gradient_pair, interacts, kick,
-                              particle_timestep, particle_volume, row3, row6, row9,
-                              separation, summary_terms)
+                              density_pair, displacement_squared, drift, eulerian_correct,
+                              eulerian_predict, face_state, filter_width,
+                              force_pair, gradient_fields, gradient_finish, gradient_init,
+                              gradient_pair, interacts, kick, particle_timestep,
+                              particle_volume, row3, row6, row9, separation, store_forces,
+                              store_gradients, store_row1_row3, summary_terms)
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
                       lattice_smoothing_length)
 from .base import Backend, NeighbourRadiusError
@@ -72,23 +73,15 @@ def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J
     """Pass 'gradients': B_i, kappa_i and the limited gradients of rho, p and v."""
     for i in prange(x.shape[0]):
         hi = H[i]
-        fi = (rho[i], v[i, 0], v[i, 1], v[i, 2])
+        fi = gradient_fields(rho, v, i)
         acc = gradient_init()
         for k in range(start[i], end[i]):
             j = nbr[k]
             dx, dy, dz, r2 = separation(x, i, j, box)
             acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
                                 (rho[j], v[j, 0], v[j, 1], v[j, 2]))
-        Bm, kap, gr, gpi, Ji = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p,
-                                               prm.c_s)
-        for c in range(6):
-            B[i, c] = Bm[c]
-        kappa[i] = kap
-        for c in range(3):
-            grho[i, c] = gr[c]
-            gp[i, c] = gpi[c]
-        for c in range(9):
-            J[i, c] = Ji[c]
+        out = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p, prm.c_s)
+        store_gradients(i, out, B, kappa, grho, gp, J)
 
 
 @loop
@@ -165,12 +158,7 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
             sz += fbuf[c, i, 2]
             sm += fbuf[c, i, 3]
             vm = max(vm, vbuf[c, i])
-        force[i, 0] = sx
-        force[i, 1] = sy
-        force[i, 2] = sz
-        mdot[i] = sm
-        vsig[i] = vm
-        acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(sx, sy, sz, m[i])
+        store_forces(i, sm, sx, sy, sz, vm, m, force, mdot, vsig, acc)
 
 
 @loop
@@ -189,20 +177,16 @@ def drift_loop(x, v, dt, box):
 def eulerian_predict_loop(m, v, F, mdot, dt, m_pred, v_pred, m_half, P_half):
     for i in prange(m.shape[0]):
         mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], dt)
-        m_pred[i] = mp
-        m_half[i] = mh
-        for c in range(3):
-            v_pred[i, c] = vp[c]
-            P_half[i, c] = Ph[c]
+        store_row1_row3(i, (mp, vp), m_pred, v_pred)
+        store_row1_row3(i, (mh, Ph), m_half, P_half)
 
 
 @loop
 def eulerian_correct_loop(m_half, P_half, F, mdot, dt, m, v, a):
     for i in prange(m.shape[0]):
         mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], dt)
-        m[i] = mi
+        store_row1_row3(i, (mi, vi), m, v)
         for c in range(3):
-            v[i, c] = vi[c]
             a[i, c] = ai[c]
 
 

@@ -35,10 +35,11 @@ from .. import neighbours as nb
 from ..jit import physics
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
                               density_pair, displacement_squared, drift, eulerian_correct,
-                              eulerian_predict, face_state, filter_width, force_finish,
-                              force_pair, gradient_finish, gradient_init, gradient_pair,
-                              interacts, kick, particle_timestep, particle_volume, row3, row9,
-                              separation, summary_terms)
+                              eulerian_predict, face_state, filter_width,
+                              force_pair, gradient_fields, gradient_finish, gradient_init,
+                              gradient_pair, interacts, kick, particle_timestep,
+                              particle_volume, row3, row9, separation, store_forces,
+                              store_gradients, store_row1_row3, summary_terms)
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
                       lattice_smoothing_length)
 from .base import Backend, NeighbourRadiusError
@@ -279,12 +280,14 @@ def _k_volumes(m, n, rho, vol):
 
 
 def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J):
-    x = raw(x); v = raw(v); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    x = raw(x); v = raw(v); rho = raw(rho); cell_flat = raw(cell_flat); rank = raw(rank)
+    start = raw(start); B = raw(B); kappa = raw(kappa); grho = raw(grho); gp = raw(gp)
+    J = raw(J)
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
     hi = H[i]
-    fi = (rho[i], v[i, 0], v[i, 1], v[i, 2])
+    fi = gradient_fields(rho, v, i)
     acc = gradient_init()
     nv = visit_total(g)
     for q in range(nv):
@@ -293,17 +296,9 @@ def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, gr
             if j != i:
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
-                                    (rho[j], v[j, 0], v[j, 1], v[j, 2]))
-    Bm, kap, gr, gpi, Ji = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p,
-                                           prm.c_s)
-    for c in range(6):
-        B[i, c] = Bm[c]
-    kappa[i] = kap
-    for c in range(3):
-        grho[i, c] = gr[c]
-        gp[i, c] = gpi[c]
-    for c in range(9):
-        J[i, c] = Ji[c]
+                                    gradient_fields(rho, v, j))
+    out = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p, prm.c_s)
+    store_gradients(i, out, B, kappa, grho, gp, J)
 
 
 def _make_eddy_viscosity_kernel(model):
@@ -364,12 +359,7 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, ran
             fy += sgn * Fy
             fz += sgn * Fz
             vs = max(vs, w)
-    force[i, 0] = fx
-    force[i, 1] = fy
-    force[i, 2] = fz
-    mdot[i] = fm
-    vsig[i] = vs
-    acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(fx, fy, fz, m[i])
+    store_forces(i, fm, fx, fy, fz, vs, raw(m), raw(force), raw(mdot), raw(vsig), raw(acc))
 
 
 def _k_kick(v, a, h, out):
@@ -391,11 +381,8 @@ def _k_eulerian_predict(m, v, F, mdot, dt, m_pred, v_pred, m_half, P_half):
     i = cuda.grid(1)
     if i < m.shape[0]:
         mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], dt)
-        m_pred[i] = mp
-        m_half[i] = mh
-        for c in range(3):
-            v_pred[i, c] = vp[c]
-            P_half[i, c] = Ph[c]
+        store_row1_row3(i, (mp, vp), raw(m_pred), raw(v_pred))
+        store_row1_row3(i, (mh, Ph), raw(m_half), raw(P_half))
 
 
 def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
@@ -403,9 +390,8 @@ def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
     i = cuda.grid(1)
     if i < m.shape[0]:
         mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], dt)
-        m[i] = mi
+        store_row1_row3(i, (mi, vi), raw(m), raw(v))
         for c in range(3):
-            v[i, c] = vi[c]
             a[i, c] = ai[c]
 
 

@@ -186,6 +186,26 @@ def gradient_finish(acc, hi, alpha_factor, s_v, s_p, c_s):
     return Bm, kappa, grho, gp, J
 
 
+@physics
+def gradient_fields(rho, v, j):
+    """The fields (rho, vx, vy, vz) whose gradients the pass computes, of particle j."""
+    return (rho[j], v[j, 0], v[j, 1], v[j, 2])
+
+
+@physics
+def store_gradients(i, out, B, kappa, grho, gp, J):
+    """Write gradient_finish's outputs for particle i."""
+    Bm, kap, gr, gpi, Ji = out
+    for c in range(6):
+        B[i, c] = Bm[c]
+    kappa[i] = kap
+    for c in range(3):
+        grho[i, c] = gr[c]
+        gp[i, c] = gpi[c]
+    for c in range(9):
+        J[i, c] = Ji[c]
+
+
 # -- eddy viscosity (paper eq. 4.4) ------------------------------------------------------------
 @physics
 def filter_width(H, f):
@@ -231,6 +251,17 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
 def force_finish(fx, fy, fz, m):
     """dv_i/dt = F_i / M_i."""
     return fx / m, fy / m, fz / m
+
+
+@physics
+def store_forces(i, fm, fx, fy, fz, vs, m, force, mdot, vsig, acc):
+    """Write the force pass's outputs for particle i: F_i, dm_i/dt, v_sig,i, F_i / M_i."""
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    mdot[i] = fm
+    vsig[i] = vs
+    acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(fx, fy, fz, m[i])
 
 
 # -- time step (docs/method.md section 6) --------------------------------------------------
@@ -293,6 +324,14 @@ def eulerian_correct(m_half, P_half, F, mdot, dt):
     v = ((P_half[0] + F[0] * half) / m, (P_half[1] + F[1] * half) / m,
          (P_half[2] + F[2] * half) / m)
     return m, v, (F[0] / m, F[1] / m, F[2] / m)
+
+
+@physics
+def store_row1_row3(i, pair, a1, a3):
+    """a1[i], a3[i, :] = pair (a scalar and a 3-tuple)."""
+    a1[i] = pair[0]
+    for c in range(3):
+        a3[i, c] = pair[1][c]
 
 
 # -- the per-step summary: series.csv columns and the state checks ---------------------------

@@ -77,7 +77,7 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
     keys = sorted({k for p in passes for k in p})
     per_pass = {k: statistics.median(p.get(k, 0.0) for p in passes) for k in keys}
     pairs = interacting_pairs(sim)
-    N = sim.state.n
+    N = sim.n
     mem = device_memory(sim)
     return {
         "n": n, "N": N, "n_ngb": n_ngb, "precision": precision, "backend": backend,

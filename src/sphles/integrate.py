@@ -35,7 +35,8 @@ class Simulation:
 
     Attributes: ``state`` (positions, velocities, masses, H, ids; host arrays), ``t``,
     ``step_count``, ``dt`` (the next step), ``acc`` (accelerations), ``fields`` (per-particle
-    arrays of the last force evaluation: rho, vol, n, kappa, grad_rho, grad_p, J, eta_sfs),
+    arrays of the last force evaluation: rho, vol, n, kappa, grad_rho, grad_p, J, eta_sfs;
+    read-only copies on the CUDA backend: to change the state, use ``backend.upload``),
     ``summary`` (the reductions of the synchronised state) and ``backend``.  Particles are
     kept in cell order; use ``state.ids`` to follow them.  On the CPU backend the host
     arrays are the live ones; on the CUDA backend they are copies fetched when first asked
@@ -81,6 +82,11 @@ class Simulation:
 
     def _invalidate(self):
         self._host = {}
+
+    @property
+    def n(self):
+        """Number of particles."""
+        return self.backend.n
 
     @property
     def state(self) -> ParticleState:

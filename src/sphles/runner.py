@@ -91,7 +91,7 @@ class Progress:
         s = self.sim
         wall = now - self.t0
         steps = s.step_count - self.step0
-        rate = steps * s.state.n / wall if wall > 0 else 0.0
+        rate = steps * s.n / wall if wall > 0 else 0.0
         frac = (s.t - self.sim_t0) / max(self.t_end - self.sim_t0, 1e-300)
         eta = wall * (1 - frac) / frac if frac > 0 else math.nan
         self.stream.write(f"t = {s.t:9.4f} / {self.t_end:g}  step {s.step_count:7d}  "
@@ -236,7 +236,7 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
         shutil.rmtree(out / "analysis")   # analysis of the run being replaced
     (out / CHECKPOINT).unlink(missing_ok=True)
     write_text_atomic(out / "config.toml", cfg.to_toml())
-    stream.write(f"sphles: {cfg.case.name}, N = {sim.state.n}, kernel {cfg.scheme.kernel}, "
+    stream.write(f"sphles: {cfg.case.name}, N = {sim.n}, kernel {cfg.scheme.kernel}, "
                  f"N_ngb = {cfg.scheme.n_ngb:g}, t_end = {cfg.run.t_end:g}, output {out}\n")
     Runner(cfg, out, sim, stream).run(fresh=True)
     stream.write(f"done: {sim.step_count} steps in {time.perf_counter() - t_start:.1f} s "

@@ -93,6 +93,37 @@ def test_three_steps_match_cpu_and_conserve_mass_and_momentum():
     assert np.max(np.abs(gpu.force.sum(axis=0))) < 1e-13 * np.abs(gpu.force).sum()
 
 
+def test_a_grid_rebuild_inside_the_step_keeps_the_predicted_state_in_order():
+    """The H solve may rebuild (and re-sort) the grid after the predicted velocity was formed;
+    the step must come out as without the rebuild."""
+    cpu, gpu = _pair()
+    be = gpu.backend
+    dt = cpu.dt
+    cpu.step(dt)
+    half = 0.5 * dt
+    be.kick(half)
+    be.drift(dt)
+    gpu._neighbours()
+    be.kick(half, out="v_pred")
+    x_before = be.to_host(["x"])["x"].copy()
+    be._build(be.R * 1.25)                  # what solve_density does when H is capped
+    assert not np.array_equal(be.to_host(["x"])["x"], x_before)   # the particles moved
+    gpu.evaluate("v_pred")
+    be.kick(half)
+    gpu._invalidate()
+    _assert_close(cpu, gpu)
+
+
+def test_resume_on_cuda_is_bit_for_bit(tmp_path, in_repo):
+    ref = _run(tmp_path, "ref", "run.max_steps=4", "run.backend=cuda")
+    out = _run(tmp_path, "split", "run.max_steps=2", "run.backend=cuda")
+    assert cli_main(["run", "--resume", str(out), "--set", "run.max_steps=4"]) == 0
+    (sa, _), (sb, _) = _last_snapshot(ref), _last_snapshot(out)
+    for k in sa:
+        assert np.array_equal(sa[k], sb[k]), k
+    assert (ref / "series.csv").read_text() == (out / "series.csv").read_text()
+
+
 def test_eulerian_frame_step_matches_cpu():
     cpu, gpu = _pair("scheme.frame=eulerian")
     cpu.step()

@@ -41,7 +41,7 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               particle_volume, row3, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      lattice_smoothing_length)
+                      fields_with_role, lattice_smoothing_length)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -54,6 +54,7 @@ REDUCE_BLOCKS = 2 if SIMULATOR else 256
 SCAN_TPB = 32 if SIMULATOR else 256
 SCAN_CHUNK = 4 * SCAN_TPB
 N_SUMS, N_MINS, N_MAXS = len(SERIES_SUMS), len(SERIES_MINS), len(SERIES_MAXS)
+SCRATCH_FIELDS = fields_with_role("scratch")
 
 if SIMULATOR:
     def raw(a):
@@ -62,7 +63,7 @@ if SIMULATOR:
         item = a.__dict__.get("_item") if hasattr(a, "__dict__") else None
         return item._ary if item is not None else a
 else:
-    @cuda.jit(device=True, inline=True)
+    @cuda.jit(device=True)
     def raw(a):
         return a
 
@@ -677,7 +678,9 @@ class CUDABackend(Backend):
         cursor = cuda.to_device(np.zeros(ncells, np.int32))
         self._launch("scatter", self.n, self.key, start, cursor, self.perm)
         self._launch("sort_cells", ncells, start, self.perm)
-        for name in SORTED_FIELDS:
+        # Besides the fields that travel with a particle (SORTED_FIELDS), the integrator's
+        # scratch: a rebuild inside the H solve happens after the predicted state was formed.
+        for name in SORTED_FIELDS + tuple(k for k in SCRATCH_FIELDS if k in self.f):
             self.f[name] = self._permute(self.f[name])
         self.cell_flat = self._permute(self.cell_flat)
         self.key = self._permute(self.key)
@@ -705,8 +708,26 @@ class CUDABackend(Backend):
             return
         self._build(hmax * (1.0 + self.skin))
 
+    def neighbour_state(self):
+        """The grid's build radius and build positions: rebuilding at them restores the
+        particle order and the grid exactly (bit-for-bit resume)."""
+        if self.grid is None:
+            return {"list_builds": self.list_builds}
+        return {"R": np.array([self.R]), "x_built": self.x_built.copy_to_host(),
+                "list_builds": self.list_builds}
+
     def restore_neighbours(self, state):
-        self.update_neighbours(force=True)
+        """Rebuild the grid as it was built (same radius, same positions); without the build
+        state (a checkpoint of another backend) build afresh."""
+        if state.get("R") is None or state.get("x_built") is None:
+            self.update_neighbours(force=True)
+            return
+        x_now = self.f["x"].copy_to_host()
+        self.upload({"x": state["x_built"]})
+        self._build(float(np.asarray(state["R"]).ravel()[0]))
+        self.upload({"x": x_now})
+        dmax, _ = self._upkeep_maxima()
+        self.h_cap = self.R - 2.0 * dmax
 
     # -- passes ----------------------------------------------------------------------------------
     def _walk(self):

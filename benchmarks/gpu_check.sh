@@ -29,7 +29,7 @@ if [ "${1:-}" = "--tiny" ]; then
 else
     export NUMBA_ENABLE_CUDASIM=0
     BENCH="64 128 256"; BENCH32="128"; CMP_N=32; CMP_STEPS=20; SERIES_N=128; SERIES_S=90
-    CPU_STEPS=8; BIG=512; TEST_ARGS=""; T_TEST=150; T_BENCH=200; BSTEPS="--steps 5 --repeats 3"
+    CPU_STEPS=8; BIG=512; TEST_ARGS=""; T_TEST=200; T_BENCH=180; BSTEPS="--steps 5 --repeats 3"
     nvidia-smi > "$OUT/nvidia-smi.txt" 2>&1 || echo "no nvidia-smi" > "$OUT/nvidia-smi.txt"
 fi
 
@@ -42,10 +42,10 @@ echo "== 2. bench ($(elapsed) s)"
 timeout "$T_BENCH" $PY -m sphles.cli bench --backend cuda --n $BENCH $BSTEPS \
     --json "$OUT/bench_f64.json" > "$OUT/bench_f64.txt" 2>&1
 echo "bench float64 exit $?"
-timeout 120 $PY -m sphles.cli bench --backend cuda --n $BENCH32 --precision float32 $BSTEPS \
+timeout 90 $PY -m sphles.cli bench --backend cuda --n $BENCH32 --precision float32 $BSTEPS \
     --json "$OUT/bench_f32.json" > "$OUT/bench_f32.txt" 2>&1
 echo "bench float32 exit $?"
-if [ -n "$BIG" ]; then
+if [ -n "$BIG" ] && [ "$(elapsed)" -lt 330 ]; then
     FITS=$($PY - <<'PY'
 from numba import cuda
 free, total = cuda.current_context().get_memory_info()
@@ -62,17 +62,21 @@ PY
 fi
 
 echo "== 3. $CMP_N^3, $CMP_STEPS steps, GPU vs CPU ($(elapsed) s)"
-timeout 120 $PY benchmarks/gpu_check.py compare --n $CMP_N --steps $CMP_STEPS \
+timeout 100 $PY benchmarks/gpu_check.py compare --n $CMP_N --steps $CMP_STEPS \
     --json "$OUT/compare.json" > "$OUT/compare.txt" 2>&1
 echo "compare exit $?"
 
-LEFT=$(( 450 - $(elapsed) ))
-[ "$LEFT" -lt "$SERIES_S" ] && SERIES_S=$(( LEFT > 20 ? LEFT - 10 : 10 ))
-echo "== 4. $SERIES_N^3 run, ${SERIES_S} s on the GPU ($(elapsed) s)"
-timeout $(( SERIES_S + 150 )) $PY benchmarks/gpu_check.py series --n $SERIES_N \
-    --seconds "$SERIES_S" --cpu-steps $CPU_STEPS --json "$OUT/series.json" \
-    > "$OUT/series.txt" 2>&1
-echo "series exit $?"
+LEFT=$(( 420 - $(elapsed) ))
+if [ "$LEFT" -ge 30 ]; then
+    [ "$LEFT" -lt "$SERIES_S" ] && SERIES_S=$(( LEFT - 20 ))
+    echo "== 4. $SERIES_N^3 run, ${SERIES_S} s on the GPU ($(elapsed) s)"
+    timeout $(( SERIES_S + 60 )) $PY benchmarks/gpu_check.py series --n $SERIES_N \
+        --seconds "$SERIES_S" --cpu-steps $CPU_STEPS --json "$OUT/series.json" \
+        > "$OUT/series.txt" 2>&1
+    echo "series exit $?"
+else
+    echo "== 4. skipped: no time left" | tee "$OUT/series.txt"
+fi
 
 echo "== summary ($(elapsed) s)"
 tail -3 "$OUT/tests.txt"

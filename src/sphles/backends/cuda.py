@@ -584,7 +584,16 @@ class CUDABackend(Backend):
             else:
                 fn, kinds = KERNELS[name]
             sig = signature(kinds, self.dtype)
-            k = (cuda.jit(fn) if SIMULATOR else cuda.jit(sig)(fn), sig)
+            if SIMULATOR:
+                kernel = cuda.jit(fn)
+            else:
+                # on-disk cache for the module-level kernels (each process of a device check
+                # would otherwise compile them again); the per-model closure is not cached
+                try:
+                    kernel = cuda.jit(sig, cache=model is None)(fn)
+                except Exception:           # a cache that cannot be written: compile anew
+                    kernel = cuda.jit(sig)(fn)
+            k = (kernel, sig)
             _COMPILED[key] = k
         return k
 

@@ -18,7 +18,7 @@ from .backends.base import NeighbourRadiusError
 from .cases import make_initial_state
 from .config import Config
 from .physics.flux import FRAME_EULERIAN
-from .scheme import CHECKPOINT_FIELDS, FIELD, make_params
+from .scheme import CHECKPOINT_FIELDS, lattice_smoothing_length, make_params
 from .sfs import get_model
 from .state import DTYPES, ParticleState
 
@@ -58,7 +58,10 @@ class Simulation:
         cls = backend_class(cfg.run.backend)
         self.backend = cls(self.params, self.box, st.n, self.dtype, cfg.scheme.neighbour_skin,
                            sfs_function=sfs_fn, threads=cfg.run.threads)
-        self.backend.upload({"x": st.x, "v": st.v, "m": st.m, "H": st.H, "ids": st.ids})
+        H = st.H
+        if not np.all(H > 0):
+            H = np.full(st.n, lattice_smoothing_length(self.box, st.n, self.params.n_ngb))
+        self.backend.upload({"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids})
         self.t = float(t0)
         self.step_count = 0
         self.last_dt = 0.0
@@ -67,7 +70,6 @@ class Simulation:
         if _restore is not None:
             self._restore(_restore)
             return
-        self.backend.initial_smoothing_length()
         self._neighbours(force=True)
         self.evaluate("v")
         self._summarise()
@@ -174,7 +176,7 @@ class Simulation:
                                   f"length solve did not converge for {bad} particles")
         be.volumes(mass)
         be.gradients(velocity)
-        if be.sfs_function is not None:
+        if be.sfs_function is not None:    # without a model eta_SFS stays 0 (allocation)
             be.eddy_viscosity()
             problem = be.eddy_viscosity_problem()
             if problem is not None:
@@ -183,8 +185,6 @@ class Simulation:
                     f"t = {self.t:.6g}, step {self.step_count}: non-finite or negative eddy "
                     f"viscosity {value!r} from SFS model {self.cfg.sfs.model!r} at particle "
                     f"id {pid}")
-        else:
-            be.eddy_viscosity()
         be.forces(velocity, mass)
         self._invalidate()
 
@@ -194,7 +194,7 @@ class Simulation:
 
     def timestep(self):
         """dt = min_i dt_i (physics.passes.particle_timestep) of the last evaluation."""
-        return self.backend.summary()["dt_min"]
+        return self.summary["dt_min"]
 
     def step(self, dt: float | None = None):
         """One kick-drift-kick step (docs/method.md section 6) of length ``dt`` (default:
@@ -224,4 +224,4 @@ class Simulation:
         return dt
 
 
-__all__ = ["Simulation", "SimulationError", "FIELD"]
+__all__ = ["Simulation", "SimulationError"]

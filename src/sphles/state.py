@@ -23,15 +23,3 @@ class ParticleState:
     @property
     def n(self):
         return self.x.shape[0]
-
-    def astype(self, dtype):
-        return ParticleState(self.x.astype(dtype), self.v.astype(dtype), self.m.astype(dtype),
-                             self.H.astype(dtype), self.ids.copy(), self.box.astype(dtype))
-
-    def permute(self, order):
-        """Reorder every per-particle array by ``order`` (in place)."""
-        self.x = np.ascontiguousarray(self.x[order])
-        self.v = np.ascontiguousarray(self.v[order])
-        self.m = self.m[order]
-        self.H = self.H[order]
-        self.ids = self.ids[order]

@@ -4,6 +4,8 @@ A backend owns the particle fields (``scheme.FIELDS``) where it computes on them
 memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
 
 - data: ``upload(arrays)``, ``to_host(names)`` (host copies for output), ``array_bytes()``;
+  eta_SFS is zero from allocation and written only by ``eddy_viscosity()`` (called only with
+  a model);
 - neighbour upkeep: ``update_neighbours(force)``, ``neighbour_state()`` /
   ``restore_neighbours(state)`` (for exact resume);
 - passes: ``solve_density()``, ``volumes(mass)``, ``gradients(velocity)``,

@@ -26,12 +26,9 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row6, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
-from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      lattice_smoothing_length)
+from ..scheme import FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS
 from .base import Backend, NeighbourRadiusError
 
-# separation is re-exported for the diagnostics that walk the list themselves.
-__all__ = ["CPUBackend", "separation"]
 
 
 # -- loops -------------------------------------------------------------------------------------
@@ -313,11 +310,6 @@ class CPUBackend(Backend):
         return int(sum(a.nbytes for a in arrays if a is not None))
 
     # -- neighbours ------------------------------------------------------------------------------
-    def initial_smoothing_length(self):
-        H = self.f["H"]
-        if not np.all(H > 0):
-            H[:] = lattice_smoothing_length(self.box_array, self.n, self.params.n_ngb)
-
     def neighbour_state(self):
         return {"R": self._R, "x_built": self._x_built, "list_builds": self.list_builds}
 
@@ -332,7 +324,6 @@ class CPUBackend(Backend):
         self.f["x"][...] = state["x_built"]
         self._build(np.array(state["R"], dtype=self.dtype))
         self.f["x"][...] = x_now
-        self.list_builds = int(state.get("list_builds", self.list_builds))
 
     def _sort(self, hmax):
         """Re-sort particles into cell order (Morton curve of the cell grid)."""
@@ -405,11 +396,8 @@ class CPUBackend(Backend):
     def eddy_viscosity(self):
         f = self.f
         t0 = time.perf_counter()
-        if self.sfs_function is None:
-            f["eta_sfs"][:] = 0.0
-        else:
-            eddy_viscosity_loop(f["J"], f["rho"], f["H"], self.params, self.sfs_function,
-                                f["eta_sfs"])
+        eddy_viscosity_loop(f["J"], f["rho"], f["H"], self.params, self.sfs_function,
+                            f["eta_sfs"])
         self.add_time("sfs", time.perf_counter() - t0)
 
     def eddy_viscosity_problem(self):

@@ -40,8 +40,9 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
+from ..physics.flux import FRAME_EULERIAN
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      fields_with_role, lattice_smoothing_length)
+                      fields_with_role)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -547,7 +548,7 @@ class CUDABackend(Backend):
         eulerian_only = {"m_pred", "m_half", "P_half"}
         self.f = {}
         for fd in FIELDS:
-            if fd.name in eulerian_only and params.frame == 0:
+            if fd.name in eulerian_only and params.frame != FRAME_EULERIAN:
                 continue
             dt = np.int64 if fd.kind == "int" else dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
@@ -630,12 +631,6 @@ class CUDABackend(Backend):
         if self.start is not None:
             arrays += [self.start, self._rank]
         return int(sum(a.size * a.dtype.itemsize for a in arrays))
-
-    def initial_smoothing_length(self):
-        H = self.f["H"].copy_to_host()
-        if not np.all(H > 0):
-            H[:] = lattice_smoothing_length(self.box_array, self.n, self.params.n_ngb)
-            self.upload({"H": H})
 
     # -- neighbours ----------------------------------------------------------------------------
     def _exclusive_scan(self, a, n):
@@ -767,8 +762,6 @@ class CUDABackend(Backend):
 
     def eddy_viscosity(self):
         f = self.f
-        if self.sfs_function is None:
-            return          # eta_sfs was zeroed at allocation and is never written
         self._timed("sfs", self._launch, "eddy_viscosity", self.n, f["J"], f["rho"], f["H"],
                     self.params, f["eta_sfs"])
 

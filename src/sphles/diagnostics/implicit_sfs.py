@@ -22,7 +22,7 @@ from numba import prange
 from ..jit import loop, physics
 from ..kernels import kernel_w
 from ..neighbours import neighbour_list
-from ..backends.cpu import separation
+from ..physics.passes import separation
 
 #: Names of the six stored components.
 COMPONENTS = ("xx", "xy", "xz", "yy", "yz", "zz")

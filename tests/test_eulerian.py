@@ -1,4 +1,4 @@
-"""Eulerian frame, Kurganov-Tadmor flux and first-order faces (paper App. A)."""
+"""Eulerian frame, Kurganov-Tadmor flux and the tolerance-0 faces (paper App. A)."""
 import math
 
 import numpy as np
@@ -20,18 +20,29 @@ def test_lab_fluxes_of_equal_states_are_the_exact_flux():
         assert np.allclose(f, exact, rtol=1e-14, atol=1e-14)
 
 
-def test_tolerance_zero_gives_first_order_faces():
+def test_tolerance_zero_clips_faces_between_particle_value_and_midpoint():
+    """GIZMO's SLOPE_LIMITER_TOLERANCE 0: psi1 = psi2 = 0 in the pairwise limiter, so a face
+    value lies in [f_a, fbar] (a side) and [fbar, f_b] (b side), and a linear field, whose
+    extrapolations meet at fbar, keeps a jump-free face (first-order faces would not)."""
     psi1, psi2 = LIMITER_CONSTANTS[0][2:]
     rng = np.random.default_rng(0)
-    for _ in range(100):
+    for _ in range(200):
         fa, fb = rng.normal(size=2)
         ga, gb = tuple(rng.normal(size=3)), tuple(rng.normal(size=3))
         h = rng.normal(size=3)
-        assert reconstruct_pair(fa, fb, ga, gb, *h, psi1, psi2, False) == (fa, fb)
-    # and the default tolerance really reconstructs
+        la, lb = reconstruct_pair(fa, fb, ga, gb, *h, psi1, psi2, False, False)
+        fbar = 0.5 * (fa + fb)
+        assert min(fa, fbar) <= la <= max(fa, fbar)
+        assert min(fb, fbar) <= lb <= max(fb, fbar)
+    # a linear field f = 1 + 2 x with the face at x = 0.25 between x = 0 and x = 0.5
+    g = (2.0, 0.0, 0.0)
+    la, lb = reconstruct_pair(1.0, 2.0, g, g, 0.25, 0.0, 0.0, psi1, psi2, True, False)
+    assert la == lb == 1.5
+    # the leaky-face safeguard gives the particle values
+    assert reconstruct_pair(1.0, 2.0, g, g, 0.25, 0.0, 0.0, psi1, psi2, True, True) == (1.0, 2.0)
     psi1, psi2 = LIMITER_CONSTANTS[1][2:]
     assert reconstruct_pair(1.0, 2.0, (1.0, 0, 0), (1.0, 0, 0), 0.5, 0, 0, psi1, psi2,
-                            False) == (1.5, 1.5)
+                            False, False) == (1.5, 1.5)
 
 
 def test_eulerian_conserves_mass_and_momentum(cfg_factory):

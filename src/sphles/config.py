@@ -34,6 +34,7 @@ class Option:
     lo_open: bool = False            # lower bound exclusive
     hi_open: bool = False
     check: Callable[[Any], str | None] | None = None   # returns an error text or None
+    legacy: dict | None = None       # old boolean values of a key that became a choice
 
     def allowed(self) -> str:
         if self.choices is not None:
@@ -115,12 +116,18 @@ SCHEMA: dict[str, dict[str, Option]] = {
                           choices=("hllc", "kt")),
         "frame": Option(str, "lagrangian", "particles move with the flow (lagrangian) or "
                         "stay fixed (eulerian)", choices=("lagrangian", "eulerian")),
-        "viscosity_average": Option(str, "arithmetic", "face combination of the particles' "
-                                    "eddy viscosities: arithmetic (eta + mean eta_SFS) or "
-                                    "harmonic (of eta + eta_SFS)",
+        "viscosity_average": Option(str, "harmonic", "face combination of the particles' "
+                                    "viscosities: harmonic mean of eta + eta_SFS (GIZMO's, the "
+                                    "paper's) or arithmetic (eta + mean eta_SFS)",
                                     choices=("arithmetic", "harmonic")),
-        "viscous_limiter": Option(bool, True, "drop the part of a viscous pair force that "
-                                  "would increase the pair's relative velocity"),
+        "viscous_limiter": Option(str, "gizmo", "viscous pair force: gizmo (GIZMO's: mean face "
+                                  "gradient, HLL-type and work limiters), energy (two-point "
+                                  "corrected face gradient; the part of the force that would "
+                                  "raise the pair's relative velocity is dropped) or none "
+                                  "(two-point corrected, unlimited); true/false of older "
+                                  "configurations mean energy/none",
+                                  choices=("gizmo", "energy", "none"),
+                                  legacy={True: "energy", False: "none"}),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,
@@ -221,6 +228,8 @@ def _coerce(section, key, opt: Option, value):
         if not isinstance(value, bool):
             raise ConfigError(f"{where} = {value!r}: expected true or false")
     elif opt.type is str:
+        if isinstance(value, bool) and opt.legacy is not None:
+            value = opt.legacy[value]
         if not isinstance(value, str):
             raise ConfigError(f"{where} = {value!r}: expected {opt.allowed()}")
     elif opt.type is list:

@@ -147,7 +147,8 @@ class Simulation:
         return cls(cfg, state=st, _restore=ck)
 
     def _restore(self, ck):
-        self.backend.upload({k: np.asarray(ck[k]) for k in ("acc", "force", "mdot")})
+        self.backend.upload({k: np.asarray(ck[k]) for k in ("acc", "force", "mdot", "ngb_factor")
+                             if k in ck})
         self.t = float(ck["t"])
         self.step_count = int(ck["step_count"])
         self.dt = float(ck["dt"])
@@ -166,9 +167,10 @@ class Simulation:
     def _neighbours(self, force=False):
         self._neighbour_call(self.backend.update_neighbours, force)
 
-    def evaluate(self, velocity="v", mass="m"):
+    def evaluate(self, velocity="v", mass="m", dt=0.0):
         """Recompute H, densities, gradients, eddy viscosities and rates at the current
-        positions with the named velocity and mass fields (v or v_pred, m or m_pred)."""
+        positions with the named velocity and mass fields (v or v_pred, m or m_pred); dt is
+        the step the rates are for (0 at the start: no step yet)."""
         be = self.backend
         bad = self._neighbour_call(be.solve_density)
         if bad:
@@ -185,7 +187,7 @@ class Simulation:
                     f"t = {self.t:.6g}, step {self.step_count}: non-finite or negative eddy "
                     f"viscosity {value!r} from SFS model {self.cfg.sfs.model!r} at particle "
                     f"id {pid}")
-        be.forces(velocity, mass)
+        be.forces(velocity, mass, dt)
         self._invalidate()
 
     def _summarise(self):
@@ -207,14 +209,14 @@ class Simulation:
             # Fixed particles (paper App. A): kick-kick on m and P = m v, rates evaluated at
             # the predicted state.
             be.eulerian_predict(dt)
-            self.evaluate("v_pred", "m_pred")
+            self.evaluate("v_pred", "m_pred", dt)
             be.eulerian_correct(dt)
         else:
             be.kick(half)
             be.drift(dt)
             self._neighbours()
             be.kick(half, out="v_pred")
-            self.evaluate("v_pred")
+            self.evaluate("v_pred", dt=dt)
             be.kick(half)
         self._invalidate()
         self.t += dt

@@ -1,7 +1,8 @@
-"""DNS reference series of the Taylor-Green vortex shipped with sphles.
+"""Reference series of the Taylor-Green vortex shipped with sphles.
 
-Incompact3d (Dairay et al. 2017, J. Comput. Phys. 337, 252), BSD-3-Clause; see
-``sphles/data/incompact3d/``.
+DNS: Incompact3d (Dairay et al. 2017, J. Comput. Phys. 337, 252), BSD-3-Clause; see
+``sphles/data/incompact3d/``.  GIZMO's MFM on sphles' own 24^3 initial particles: see
+``sphles/data/gizmo/README.md``.
 """
 from importlib import resources
 
@@ -17,3 +18,16 @@ def dns_series(re):
     path = resources.files("sphles") / "data" / "incompact3d" / f"TGV_Re{re}.dat"
     d = np.loadtxt(str(path), comments="#")
     return {"t": d[:, 0], "e_v": d[:, 1], "eps_t": d[:, 2], "eps": d[:, 3]}
+
+
+GIZMO_RUNS = ("gizmo_re100_n24_p25", "gizmo_re100_n24_gamma4", "gizmo_re1e4_n24_p25",
+              "gizmo_re1e4_n24_gamma4")
+
+
+def gizmo_series(name):
+    """{'t', 'e_v'} of one GIZMO run (``GIZMO_RUNS``; data/gizmo/README.md)."""
+    if name not in GIZMO_RUNS:
+        raise ValueError(f"no GIZMO series {name!r}; available: {GIZMO_RUNS}")
+    path = resources.files("sphles") / "data" / "gizmo" / f"{name}.txt"
+    d = np.loadtxt(str(path), comments="#")
+    return {"t": d[:, 0], "e_v": d[:, 1]}

@@ -30,7 +30,7 @@ import numpy as np
 from .kernels import kernel_id
 from .physics.flux import FRAME_IDS, RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
-from .physics.viscosity import VISCOSITY_AVERAGES
+from .physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class Field:
     kind: str = "real"
     snapshot: str | None = None
     doc: str = ""
+    initial: float = 0.0     # value at allocation
 
     def shape(self, n):
         return (n,) if self.components == 1 else (n, self.components)
@@ -58,10 +59,15 @@ FIELDS = (
     Field("acc", 3, "carried", snapshot="Acceleration", doc="dv/dt of the last evaluation"),
     Field("force", 3, "carried", doc="M dv/dt: sum_j of the pair momentum fluxes"),
     Field("mdot", 1, "carried", doc="dm/dt (Eulerian frame; zero in the Lagrangian frame)"),
+    Field("ngb_factor", 1, "carried", initial=1.0,
+          doc="factor on N_ngb of the next H solve (1 to 2; more neighbours where E is "
+              "ill-conditioned or the faces leak)"),
     Field("n", 1, "derived", doc="number density sum_j W(r_ij, H_i)"),
     Field("rho", 1, "derived", snapshot="Density", doc="density m n"),
     Field("vol", 1, "derived", doc="volume 1/n"),
     Field("kappa", 1, "derived", snapshot="ConditionNumber", doc="condition number of E"),
+    Field("fce", 1, "derived", snapshot="FaceClosureError",
+          doc="face closure error (physics.geometry.face_closure_error)"),
     Field("B", 6, "derived", doc="MLS matrix E^-1 (symmetric 6-tuple)"),
     Field("grad_rho", 3, "derived", doc="limited density gradient"),
     Field("grad_p", 3, "derived", doc="limited pressure gradient"),
@@ -69,6 +75,8 @@ FIELDS = (
           doc="limited velocity gradient, J[3a+b] = dv_a/dx_b"),
     Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", doc="eddy viscosity"),
     Field("vsig", 1, "derived", doc="largest pair signal velocity"),
+    Field("closure", 1, "derived",
+          doc="face closure error |sum_j A_ij| / sum_j |A_ij| of the force pass"),
     Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation"),
     Field("m_pred", 1, "scratch", doc="predicted mass (Eulerian frame)"),
     Field("m_half", 1, "scratch", doc="mass after the first half kick (Eulerian frame)"),
@@ -102,12 +110,13 @@ class Pass:
 
 
 PASSES = (
-    Pass("density", ("x", "H"), ("H", "n")),
+    Pass("density", ("x", "H", "ngb_factor"), ("H", "n")),
     Pass("volumes", ("mass", "n"), ("rho", "vol"), pair=False),
-    Pass("gradients", ("x", "H", "rho", "velocity"), ("B", "kappa", "grad_rho", "grad_p", "J")),
+    Pass("gradients", ("x", "H", "rho", "velocity"),
+         ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor")),
     Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
     Pass("forces", ("x", "ids", "H", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
-                    "eta_sfs", "mass"), ("force", "mdot", "vsig", "acc")),
+                    "eta_sfs", "mass", "fce"), ("force", "mdot", "vsig", "acc", "closure")),
     Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
 )
 
@@ -123,17 +132,19 @@ class SchemeParams(NamedTuple):
     s_p: float               # limiter constant s of p
     psi1: float              # pairwise limiter psi1 (< 0: first-order faces)
     psi2: float              # pairwise limiter psi2
+    p_cap_factor: float      # factor on the bound of p* (riemann.pressure_cap)
     rho_ref: float           # EOS rho_ref
     p_ref: float             # EOS p_ref
     c_s: float               # sound speed
     eta: float               # dynamic viscosity
     visc_mode: int           # face viscosity average (viscosity.VISCOSITY_AVERAGES)
-    visc_limit: bool         # viscous limiter on/off
+    visc_limit: int          # viscous limiter (viscosity.VISCOUS_LIMITERS)
     riemann: int             # flux.RIEMANN_IDS
     frame: int               # flux.FRAME_IDS
     courant: float           # Courant factor C
     filter_width: float      # SFS filter width f (Delta = 2 f H)
     sfs_constant: float      # SFS model constant
+    dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:
@@ -147,8 +158,10 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     return SchemeParams(
         kid=kernel_id(sc.kernel), n_ngb=n_ngb, h_tol=max(0.05, n_ngb / 640.0), h_max_iter=50,
         alpha_factor=alpha_factor, s_v=s_v, s_p=s_v, psi1=psi1, psi2=psi2,
+        p_cap_factor=100.0 if sc.slope_limiter_tolerance == 2 else 1.0,
         rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref), c_s=float(fl.c_s), eta=float(fl.eta),
-        visc_mode=VISCOSITY_AVERAGES[sc.viscosity_average], visc_limit=bool(sc.viscous_limiter),
+        visc_mode=VISCOSITY_AVERAGES[sc.viscosity_average],
+        visc_limit=VISCOUS_LIMITERS[sc.viscous_limiter],
         riemann=RIEMANN_IDS[sc.riemann], frame=FRAME_IDS[sc.frame], courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant))
 
@@ -162,6 +175,7 @@ def lattice_smoothing_length(box, n, n_ngb):
 #: Columns of the per-step reduction (sums, then minima, then maxima) that feed
 #: series.csv and the state checks; see physics.passes.series_terms.
 SERIES_SUMS = ("mass", "two_e_kin", "momentum_x", "momentum_y", "momentum_z",
-               "vol_vorticity2", "vol_sfs_dissipation", "non_finite")
+               "vol_vorticity2", "vol_sfs_dissipation", "non_finite", "internal_energy",
+               "volume")
 SERIES_MINS = ("rho_min", "h_min", "dt_min")
-SERIES_MAXS = ("rho_max", "speed_max", "kappa_max", "h_max")
+SERIES_MAXS = ("rho_max", "speed_max", "kappa_max", "h_max", "closure_max")

@@ -9,7 +9,7 @@ memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
 - neighbour upkeep: ``update_neighbours(force)``, ``neighbour_state()`` /
   ``restore_neighbours(state)`` (for exact resume);
 - passes: ``solve_density()``, ``volumes(mass)``, ``gradients(velocity)``,
-  ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass)``;
+  ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass, dt)``;
 - integrator: ``kick(h, out)``, ``drift(dt)``, ``eulerian_predict(dt)``,
   ``eulerian_correct(dt)``;
 - reductions: ``summary()`` (sums, minima and maxima of ``scheme.SERIES_*``: the series row,

@@ -9,6 +9,7 @@ every backend), so the pair's exchange is one computation and antisymmetric bit 
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numba
@@ -33,7 +34,7 @@ from .base import Backend, NeighbourRadiusError
 
 # -- loops -------------------------------------------------------------------------------------
 @loop
-def density_loop(x, box, start, end, nbr, H, Hcap, n_out, prm):
+def density_loop(x, box, start, end, nbr, H, Hcap, ngb_factor, n_out, prm):
     """H solve of every particle in place (pass 'density'); returns the number of particles
     whose solution lies beyond their search radius or that did not converge."""
     n = x.shape[0]
@@ -49,7 +50,9 @@ def density_loop(x, box, start, end, nbr, H, Hcap, n_out, prm):
             for k in range(start[i], end[i]):
                 _, _, _, r2 = separation(x, i, nbr[k], box)
                 acc = density_pair(acc, prm.kid, r2, h)
-            h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i], prm.n_ngb, prm.h_tol)
+            h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i],
+                                               prm.n_ngb * ngb_factor[i],
+                                               prm.h_tol * ngb_factor[i])
             if status != H_ITERATE:
                 break
         H[i] = h
@@ -66,7 +69,8 @@ def volume_loop(m, n, rho, vol):
 
 
 @loop
-def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J):
+def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J, fce,
+                  ngb_factor):
     """Pass 'gradients': B_i, kappa_i and the limited gradients of rho, p and v."""
     for i in prange(x.shape[0]):
         hi = H[i]
@@ -77,8 +81,9 @@ def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J
             dx, dy, dz, r2 = separation(x, i, j, box)
             acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
                                 (rho[j], v[j, 0], v[j, 1], v[j, 2]))
-        out = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p, prm.c_s)
-        store_gradients(i, out, B, kappa, grho, gp, J)
+        out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p,
+                              prm.rho_ref, prm.p_ref, prm.c_s)
+        store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
 
 
 @loop
@@ -93,11 +98,13 @@ def eddy_viscosity_loop(J, rho, H, prm, model, out):
 #: buffer and the buffers are summed in chunk order, so forces are bit-for-bit the same for
 #: any thread count (and any threading layer's scheduling).
 FORCE_CHUNKS = 8
+#: Columns of the force pass's chunk buffers: F (3), dm/dt, sum_j A_ij (3), sum_j |A_ij|.
+FORCE_COLUMNS = 8
 
 
 @loop
-def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, prm,
-               fbuf, vbuf, force, vsig, mdot, acc):
+def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce,
+               prm, fbuf, vbuf, force, vsig, mdot, acc, closure):
     """Pass 'forces': F_i, dm_i/dt, v_sig,i and dv_i/dt = F_i / m_i.
 
     Each pair is evaluated once, by the particle of the lower id (so with the operands in id
@@ -110,16 +117,14 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
     c2 = 2.0 * prm.c_s
     for c in prange(T):
         for i in range(n):
-            fbuf[c, i, 0] = 0.0
-            fbuf[c, i, 1] = 0.0
-            fbuf[c, i, 2] = 0.0
-            fbuf[c, i, 3] = 0.0
+            for q in range(FORCE_COLUMNS):
+                fbuf[c, i, q] = 0.0
             vbuf[c, i] = c2
         for i in range(c * n // T, (c + 1) * n // T):
-            Si = face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
-                            prm.c_s)
+            Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
+                            prm.p_ref, prm.c_s)
             idi = ids[i]
-            fm = fx = fy = fz = 0.0
+            fm = fx = fy = fz = ax = ay = az = aa = 0.0
             vs = c2
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
@@ -128,34 +133,52 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
-                Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
+                Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
                                 prm.p_ref, prm.c_s)
-                Fm, Fx, Fy, Fz, w = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                A = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
                 fx += Fx
                 fy += Fy
                 fz += Fz
                 fm += Fm
+                ax += Ax
+                ay += Ay
+                az += Az
+                aa += A
                 fbuf[c, j, 0] -= Fx
                 fbuf[c, j, 1] -= Fy
                 fbuf[c, j, 2] -= Fz
                 fbuf[c, j, 3] -= Fm
+                fbuf[c, j, 4] -= Ax
+                fbuf[c, j, 5] -= Ay
+                fbuf[c, j, 6] -= Az
+                fbuf[c, j, 7] += A
                 vs = max(vs, w)
                 vbuf[c, j] = max(vbuf[c, j], w)
             fbuf[c, i, 0] += fx
             fbuf[c, i, 1] += fy
             fbuf[c, i, 2] += fz
             fbuf[c, i, 3] += fm
+            fbuf[c, i, 4] += ax
+            fbuf[c, i, 5] += ay
+            fbuf[c, i, 6] += az
+            fbuf[c, i, 7] += aa
             vbuf[c, i] = max(vbuf[c, i], vs)
     for i in prange(n):
-        sx = sy = sz = sm = 0.0
+        sx = sy = sz = sm = ax = ay = az = aa = 0.0
         vm = 0.0
         for c in range(T):
             sx += fbuf[c, i, 0]
             sy += fbuf[c, i, 1]
             sz += fbuf[c, i, 2]
             sm += fbuf[c, i, 3]
+            ax += fbuf[c, i, 4]
+            ay += fbuf[c, i, 5]
+            az += fbuf[c, i, 6]
+            aa += fbuf[c, i, 7]
             vm = max(vm, vbuf[c, i])
-        store_forces(i, sm, sx, sy, sz, vm, m, force, mdot, vsig, acc)
+        store_forces(i, sm, sx, sy, sz, vm, (ax, ay, az), aa, m, force, mdot, vsig, acc,
+                     closure)
 
 
 @loop
@@ -192,7 +215,8 @@ SUMMARY_CHUNKS = 16
 
 
 @loop
-def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins, maxs):
+def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, sums, mins,
+                 maxs):
     """Per-chunk sums, minima and maxima of physics.passes.summary_terms (chunk c in row c)."""
     n = m.shape[0]
     T = sums.shape[0]
@@ -206,7 +230,8 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mi
         for i in range(c * n // T, (c + 1) * n // T):
             dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
             s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
-                                      vol[i], kappa[i], row9(J, i), eta_sfs[i], dt)
+                                      vol[i], kappa[i], row9(J, i), eta_sfs[i], dt,
+                                      closure[i], prm.rho_ref, prm.p_ref, prm.c_s)
             for q in range(len(s)):
                 sums[c, q] += s[q]
             for q in range(len(lo)):
@@ -284,9 +309,9 @@ class CPUBackend(Backend):
         super().__init__(params, box, n, dtype, skin, sfs_function)
         numba.set_num_threads(min(threads or numba.config.NUMBA_NUM_THREADS,
                                   numba.config.NUMBA_NUM_THREADS))
-        self.f = {f.name: np.zeros(f.shape(n), np.int64 if f.kind == "int" else dtype)
+        self.f = {f.name: np.full(f.shape(n), f.initial, np.int64 if f.kind == "int" else dtype)
                   for f in FIELDS}
-        self._fbuf = np.zeros((FORCE_CHUNKS, n, 4), dtype)
+        self._fbuf = np.zeros((FORCE_CHUNKS, n, FORCE_COLUMNS), dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, n), dtype)
         self.neighbours = None
         self.list_builds = 0
@@ -373,7 +398,7 @@ class CPUBackend(Backend):
         for _ in range(8):
             t1 = time.perf_counter()
             bad = density_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], self._cap,
-                               f["n"], self.params)
+                               f["ngb_factor"], f["n"], self.params)
             self.add_time("smoothing_length", time.perf_counter() - t1)
             if bad == 0:
                 return 0
@@ -390,7 +415,8 @@ class CPUBackend(Backend):
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
         gradient_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["rho"], f[velocity],
-                      self.params, f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"])
+                      self.params, f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"],
+                      f["fce"], f["ngb_factor"])
         self.add_time("gradients", time.perf_counter() - t0)
 
     def eddy_viscosity(self):
@@ -408,13 +434,13 @@ class CPUBackend(Backend):
             return int(self.f["ids"][i]), float(e[i])
         return None
 
-    def forces(self, velocity, mass):
+    def forces(self, velocity, mass, dt=0.0):
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
         force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["vol"],
                    f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
-                   f["eta_sfs"], f[mass], self.params, self._fbuf, self._vbuf, f["force"],
-                   f["vsig"], f["mdot"], f["acc"])
+                   f["eta_sfs"], f[mass], f["fce"], self.params._replace(dt=float(dt)), self._fbuf, self._vbuf, f["force"],
+                   f["vsig"], f["mdot"], f["acc"], f["closure"])
         self.add_time("forces", time.perf_counter() - t0)
         self.pair_count = nl.entries
 
@@ -443,7 +469,8 @@ class CPUBackend(Backend):
         mins = np.zeros((SUMMARY_CHUNKS, len(SERIES_MINS)))
         maxs = np.zeros((SUMMARY_CHUNKS, len(SERIES_MAXS)))
         summary_loop(f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"], f["vol"], f["kappa"],
-                     f["J"], f["eta_sfs"], f["vsig"], self.params, sums, mins, maxs)
+                     f["J"], f["eta_sfs"], f["vsig"], f["closure"], self.params, sums, mins,
+                     maxs)
         return self.combine_summary(sums, mins, maxs)
 
     def interacting_pairs(self):

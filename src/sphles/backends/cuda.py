@@ -41,7 +41,7 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               particle_volume, row3, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
 from ..physics.flux import FRAME_EULERIAN
-from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
+from ..scheme import (FIELD, FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
                       fields_with_role)
 from .base import Backend, NeighbourRadiusError
 
@@ -230,7 +230,7 @@ def _k_upkeep_partials(x, x_built, H, box, partial):
 
 
 # -- kernels: passes -----------------------------------------------------------------------------
-def _k_density(x, H, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
+def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
     x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
     if i >= x.shape[0]:
@@ -249,7 +249,8 @@ def _k_density(x, H, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
                 if j != i:
                     _, _, _, r2 = separation(x, i, j, box)
                     acc = density_pair(acc, prm.kid, r2, h)
-        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb, prm.h_tol)
+        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb * ngb_factor[i],
+                                           prm.h_tol * ngb_factor[i])
         if status != H_ITERATE:
             break
     H[i] = h
@@ -281,10 +282,11 @@ def _k_volumes(m, n, rho, vol):
         rho[i], vol[i] = particle_volume(m[i], n[i])
 
 
-def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J):
+def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J,
+                 fce, ngb_factor):
     x = raw(x); v = raw(v); rho = raw(rho); cell_flat = raw(cell_flat); rank = raw(rank)
     start = raw(start); B = raw(B); kappa = raw(kappa); grho = raw(grho); gp = raw(gp)
-    J = raw(J)
+    J = raw(J); fce = raw(fce); ngb_factor = raw(ngb_factor)
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
@@ -299,8 +301,9 @@ def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, gr
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
                                     gradient_fields(rho, v, j))
-    out = gradient_finish(acc, hi, prm.alpha_factor, prm.s_v, prm.s_p, prm.c_s)
-    store_gradients(i, out, B, kappa, grho, gp, J)
+    out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p, prm.rho_ref,
+                          prm.p_ref, prm.c_s)
+    store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
 
 
 def _make_eddy_viscosity_kernel(model):
@@ -322,15 +325,16 @@ def _k_eddy_viscosity_check(eta_sfs, bad_index):
             cuda.atomic.min(bad_index, 0, i)
 
 
-def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, rank, start,
-              box, g, prm, force, vsig, mdot, acc):
+def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank, start,
+              box, g, prm, force, vsig, mdot, acc, closure):
     x = raw(x); vol = raw(vol); H = raw(H); rho = raw(rho); v = raw(v); B = raw(B)
-    grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs)
+    grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
+    fce = raw(fce)
     cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
-    Si = face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
+    Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
                     prm.c_s)
     idi = ids[i]
     hi = H[i]
@@ -338,6 +342,10 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, ran
     fx = 0.0
     fy = 0.0
     fz = 0.0
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    aa = 0.0
     vs = 2.0 * prm.c_s
     nv = visit_total(g)
     for q in range(nv):
@@ -348,20 +356,25 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, cell_flat, ran
             dx, dy, dz, r2 = separation(x, i, j, box)
             if not interacts(r2, hi, H[j]):
                 continue
-            Sj = face_state(j, vol, H, rho, v, B, grho, gp, J, eta_sfs, prm.rho_ref,
+            Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
                             prm.p_ref, prm.c_s)
             # operands in id order, one call site (one inlined copy of the flux)
             if idi < ids[j]:
                 Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
             else:
                 Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
-            Fm, Fx, Fy, Fz, w = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
+            Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
             fm += sgn * Fm
             fx += sgn * Fx
             fy += sgn * Fy
             fz += sgn * Fz
+            ax += sgn * Ax
+            ay += sgn * Ay
+            az += sgn * Az
+            aa += math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
             vs = max(vs, w)
-    store_forces(i, fm, fx, fy, fz, vs, raw(m), raw(force), raw(mdot), raw(vsig), raw(acc))
+    store_forces(i, fm, fx, fy, fz, vs, (ax, ay, az), aa, m, raw(force), raw(mdot), raw(vsig),
+                 raw(acc), raw(closure))
 
 
 def _k_kick(v, a, h, out):
@@ -397,7 +410,8 @@ def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
             a[i, c] = ai[c]
 
 
-def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins, maxs):
+def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, sums, mins,
+               maxs):
     """Per-block partial sums/minima/maxima of physics.passes.summary_terms (grid-stride,
     then a shared-memory tree in a fixed order: deterministic)."""
     x = raw(x); v = raw(v); a = raw(a); J = raw(J)
@@ -416,7 +430,8 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins
     while i < m.shape[0]:
         dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
         s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
-                                  vol[i], kappa[i], row9(J, i), eta_sfs[i], dt)
+                                  vol[i], kappa[i], row9(J, i), eta_sfs[i], dt, closure[i],
+                                  prm.rho_ref, prm.p_ref, prm.c_s)
         for q in range(N_SUMS):
             ss[t, q] += s[q]
         for q in range(N_MINS):
@@ -450,9 +465,9 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, prm, sums, mins
 def _prm_type():
     from ..scheme import SchemeParams
     sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
-                          s_p=1.0, psi1=1.0, psi2=1.0, rho_ref=1.0, p_ref=1.0, c_s=1.0, eta=1.0,
-                          visc_mode=0, visc_limit=True, riemann=0, frame=0, courant=1.0,
-                          filter_width=1.0, sfs_constant=1.0)
+                          s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0, p_ref=1.0, c_s=1.0, eta=1.0,
+                          visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
+                          filter_width=1.0, sfs_constant=1.0, dt=1.0)
     return numba.typeof(sample)
 
 
@@ -482,16 +497,16 @@ KERNELS = {
     "gather2_r": (_k_gather2, ("r2", "i1", "r2")),
     "copy2_r": (_k_copy2, ("r2", "r2")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
-    "density": (_k_density, ("r2", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid", "f",
+    "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid", "f",
                              "prm")),
     "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1")),
     "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
-                                 "prm", "r2", "r1", "r2", "r2", "r2")),
+                                 "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1")),
     "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1")),
     "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
-                           "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1", "r1",
-                           "r2")),
+                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1", "r1",
+                           "r2", "r1")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
@@ -499,7 +514,7 @@ KERNELS = {
     "eulerian_correct": (_k_eulerian_correct, ("r1", "r2", "r2", "r1", "f", "r1", "r2",
                                                "r2")),
     "summary": (_k_summary, ("r1", "r2", "r2", "r2", "r1", "r1", "r1", "r1", "r2", "r1", "r1",
-                             "prm", "d2", "d2", "d2")),
+                             "r1", "prm", "d2", "d2", "d2")),
 }
 #: Argument kinds of the eddy-viscosity kernel (one kernel per SFS model).
 EDDY_VISCOSITY_KINDS = ("r2", "r1", "r1", "prm", "r1")
@@ -552,9 +567,9 @@ class CUDABackend(Backend):
                 continue
             dt = np.int64 if fd.kind == "int" else dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
-        # eta_SFS is never written without a model; every other field is written before
-        # it is read.
-        self.upload({"eta_sfs": np.zeros(n)})
+        # eta_SFS is never written without a model, ngb_factor not before the first gradient
+        # pass; every other field is written before it is read.
+        self.upload({"eta_sfs": np.zeros(n), "ngb_factor": np.full(n, FIELD["ngb_factor"].initial)})
         self.cell_flat = cuda.device_array(n, np.int32)
         self.key = cuda.device_array(n, np.int32)
         self.perm = cuda.device_array(n, np.int32)
@@ -742,7 +757,7 @@ class CUDABackend(Backend):
         for _ in range(8):
             self._flag.copy_to_device(np.zeros(1, np.int64))
             self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
-                        f["n"], self._flag, *self._walk(), self.h_cap, self.params)
+                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap, self.params)
             bad = int(self._flag.copy_to_host()[0])
             if bad == 0:
                 return 0
@@ -758,7 +773,7 @@ class CUDABackend(Backend):
         f = self.f
         self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
                     f[velocity], *self._walk(), self.params, f["B"], f["kappa"], f["grad_rho"],
-                    f["grad_p"], f["J"])
+                    f["grad_p"], f["J"], f["fce"], f["ngb_factor"])
 
     def eddy_viscosity(self):
         f = self.f
@@ -775,12 +790,13 @@ class CUDABackend(Backend):
         e = self.f["eta_sfs"][i:i + 1].copy_to_host()
         return int(ids[0]), float(e[0])
 
-    def forces(self, velocity, mass):
+    def forces(self, velocity, mass, dt=0.0):
         f = self.f
         self._timed("forces", self._launch, "forces", self.n, f["x"], f["ids"], f["H"],
                     f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
-                    f["J"], f["eta_sfs"], f[mass], *self._walk(), self.params, f["force"],
-                    f["vsig"], f["mdot"], f["acc"])
+                    f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
+                    self.params._replace(dt=float(dt)), f["force"],
+                    f["vsig"], f["mdot"], f["acc"], f["closure"])
 
     # -- integrator ------------------------------------------------------------------------------
     def kick(self, h, out="v"):
@@ -804,7 +820,8 @@ class CUDABackend(Backend):
     def summary(self):
         f = self.f
         self._launch("summary", self.n, f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"],
-                     f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], self.params,
+                     f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], f["closure"],
+                     self.params,
                      self._sums, self._mins, self._maxs, blocks=REDUCE_BLOCKS)
         return self.combine_summary(self._sums.copy_to_host(), self._mins.copy_to_host(),
                                     self._maxs.copy_to_host())

@@ -12,9 +12,12 @@ def series_row(sim):
     backend's per-step reduction ``sim.summary`` (no fields are copied to the host)."""
     s = sim.summary
     V = float(np.prod(sim.box))
+    e_v = 0.5 * s["two_e_kin"] / V
+    e_int = s["internal_energy"] / V
+    closure = sim.host("closure")[0]
     return {
         "t": float(sim.t), "step": int(sim.step_count), "dt": float(sim.last_dt),
-        "e_v": 0.5 * s["two_e_kin"] / V,
+        "e_v": e_v,
         "eps_visc": sim.cfg.fluid.eta * s["vol_vorticity2"] / V,
         "eps_sfs": s["vol_sfs_dissipation"] / V,
         "mass": s["mass"],
@@ -24,4 +27,8 @@ def series_row(sim):
         "mach_max": s["speed_max"] / sim.cfg.fluid.c_s,
         "kappa_max": s["kappa_max"],
         "h_min": s["h_min"], "h_max": s["h_max"],
+        # energy budget (docs/diagnostics.md): barotropic internal energy, total, the
+        # particles' volume against the box, and the face closure error
+        "e_int": e_int, "e_tot": e_v + e_int, "volume_ratio": s["volume"] / V,
+        "closure_median": float(np.median(closure)), "closure_max": s["closure_max"],
     }

@@ -5,14 +5,17 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..scheme import CHECKPOINT_FIELDS
 from .atomic import atomic_path
 from .snapshots import SnapshotError
 
 FORMAT = "sphles-checkpoint-1"
-ARRAYS = ("x", "v", "m", "H", "ids", "box", "acc", "force", "mdot")
+ARRAYS = CHECKPOINT_FIELDS + ("box",)
 #: The CPU backend's Verlet-list build state (radii and positions at the build), needed to
 #: resume bit for bit on the CPU; absent in checkpoints of backends that keep no list.
 OPTIONAL_ARRAYS = ("R", "x_built")
+#: Checkpointed fields that older checkpoints lack.
+LATER_FIELDS = ("ngb_factor",)
 SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
 
 
@@ -46,7 +49,9 @@ def read_checkpoint(path):
         if h.attrs.get("format") != FORMAT:
             raise SnapshotError(f"{path}: not a sphles checkpoint")
         try:
-            st = {k: h[k][()] for k in ARRAYS}
+            # fields added to the scheme later than a checkpoint was written start from
+            # their allocation value
+            st = {k: h[k][()] for k in ARRAYS if k in h or k not in LATER_FIELDS}
             st.update({k: h[k][()] for k in OPTIONAL_ARRAYS if k in h})
             st["backend"] = str(h.attrs.get("backend", "cpu"))
             for k in SCALARS:

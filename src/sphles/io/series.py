@@ -7,7 +7,7 @@ import math
 
 COLUMNS = ("t", "step", "dt", "e_v", "eps_t", "eps_visc", "eps_sfs", "mass", "momentum_x",
            "momentum_y", "momentum_z", "rho_min", "rho_max", "mach_max", "kappa_max",
-           "h_min", "h_max")
+           "h_min", "h_max", "e_int", "e_tot", "volume_ratio", "closure_median", "closure_max")
 
 
 class SeriesWriter:

@@ -7,17 +7,19 @@ limiter -> Riemann problem in the frame moving with v_f = (v_a + v_b)/2 along n 
 pressure and viscous momentum flux (docs/method.md sections 2-5).
 
 Particle data are passed as tuples:
-  P = (V, H, rho, p, vx, vy, vz), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
+  P = (V, H, rho, p, vx, vy, vz, m, FCE), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
   J = 9-tuple velocity gradient (row-major), eta_sfs = eddy viscosity.
 """
 import math
 
 from ..jit import physics
 from ..kernels import kernel_w_dw
-from .geometry import face_area
+from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
-from .riemann import hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux
-from .viscosity import face_viscosity, viscous_face_force
+from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
+                      pressure_cap)
+from .viscosity import (VISC_GIZMO, face_viscosity, gizmo_viscous_face_force,
+                        viscous_face_force)
 
 RIEMANN_HLLC = 0
 RIEMANN_KT = 1
@@ -29,11 +31,11 @@ FRAME_IDS = {"lagrangian": FRAME_LAGRANGIAN, "eulerian": FRAME_EULERIAN}
 
 
 @physics
-def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive):
+def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive, first_order):
     """Face values of one field from a and from b (face at x_a + (hx, hy, hz)), limited
-    pairwise (sign-preserving for the positive quantities rho and p).  psi1 < 0 selects
-    first-order faces: the particle values themselves (slope_limiter_tolerance = 0)."""
-    if psi1 < 0.0:
+    pairwise (sign-preserving for the positive quantities rho and p).  ``first_order``
+    gives the particle values themselves (the safeguard for a leaky face)."""
+    if first_order:
         return fa, fb
     face_a = fa + ga[0] * hx + ga[1] * hy + ga[2] * hz
     face_b = fb - (gb[0] * hx + gb[1] * hy + gb[2] * hz)
@@ -44,17 +46,19 @@ def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive):
 def pair_flux(dx, dy, dz, r, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
-              c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame):
-    """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b; b
-    receives exactly the negatives.
+              c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor):
+    """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
+    receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
 
     (dx, dy, dz) = x_b - x_a (minimum image), r its length, kid the kernel id.
     Lagrangian frame (MFM): the face moves with the contact, dm = 0, F = -p* A (+ viscous).
     Eulerian frame: fixed particles, the lab-frame flux (mass and momentum, advective part
-    included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).
+    included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt is the step the rates
+    are for (used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
+    on p* (:func:`riemann.pressure_cap`).
     """
-    Va, Ha, rhoa, pa, vxa, vya, vza = Pa
-    Vb, Hb, rhob, pb, vxb, vyb, vzb = Pb
+    Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea = Pa
+    Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb = Pb
     Wa = 0.0
     dWa = 0.0
     Wb = 0.0
@@ -66,7 +70,7 @@ def pair_flux(dx, dy, dz, r, kid,
     Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
     Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     if not (Aabs > 0.0):
-        return 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, Ax, Ay, Az
     nx = Ax / Aabs
     ny = Ay / Aabs
     nz = Az / Aabs
@@ -74,14 +78,15 @@ def pair_flux(dx, dy, dz, r, kid,
     hx = 0.5 * dx
     hy = 0.5 * dy
     hz = 0.5 * dz
-    rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True)
-    p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True)
+    fo = 0.5 * (fcea + fceb) > FCE_LEAKY_FACE     # a leaky face: first-order states
+    rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True, fo)
+    p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True, fo)
     vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
-                                  hx, hy, hz, psi1, psi2, False)
+                                  hx, hy, hz, psi1, psi2, False, fo)
     vy_L, vy_R = reconstruct_pair(vya, vyb, (Ja[3], Ja[4], Ja[5]), (Jb[3], Jb[4], Jb[5]),
-                                  hx, hy, hz, psi1, psi2, False)
+                                  hx, hy, hz, psi1, psi2, False, fo)
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
-                                  hx, hy, hz, psi1, psi2, False)
+                                  hx, hy, hz, psi1, psi2, False, fo)
     dm = 0.0
     if frame == FRAME_EULERIAN:
         if riemann == RIEMANN_KT:
@@ -106,7 +111,9 @@ def pair_flux(dx, dy, dz, r, kid,
         pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
         if not (math.isfinite(pstar) and math.isfinite(g)):
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
-                                       rhoa, dvn, pa, rhob, -dvn, pb, c_s)
+                                       rhoa, dvn, pa, rhob, -dvn, pb, c_s,
+                                       _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
+                                                     p_cap_factor))
             g = 0.0
         Fx = -pstar * Ax - g * Aabs * (vx_R - vx_L)
         Fy = -pstar * Ay - g * Aabs * (vy_R - vy_L)
@@ -115,14 +122,24 @@ def pair_flux(dx, dy, dz, r, kid,
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
-                                   rhoa, dvn, pa, rhob, -dvn, pb, c_s)
+                                   rhoa, dvn, pa, rhob, -dvn, pb, c_s,
+                                   _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
+                                                 p_cap_factor))
         Fx = -pstar * Ax
         Fy = -pstar * Ay
         Fz = -pstar * Az
 
-    return _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
-                        vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
-                        c_s, Ax, Ay, Az)
+    dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
+                                  vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
+                                  c_s, Ax, Ay, Az, rhoa, rhob, ma, mb, dt)
+    return dm, Fx, Fy, Fz, Ax, Ay, Az
+
+
+@physics
+def _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz, factor):
+    """riemann.pressure_cap of the pair from its particle states."""
+    return pressure_cap(Pa[2], Pa[3], Pb[2], Pb[3], Pb[4] - Pa[4], Pb[5] - Pa[5],
+                        Pb[6] - Pa[6], dx / r, dy / r, dz / r, nx, ny, nz, factor)
 
 
 @physics
@@ -139,14 +156,18 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 
 @physics
 def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz, eta,
-                 visc_mode, visc_limit, c_s, Ax, Ay, Az):
+                 visc_mode, visc_limit, c_s, Ax, Ay, Az, rhoa, rhob, ma, mb, dt):
     """Add the viscous + SFS face force +tau . A (paper eq. 4.2) to (dm, F)."""
     eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
     if eta_f > 0.0:
-        rinv = 1.0 / r
-        vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,
-                                        dz * rinv, r, eta_f, Ax, Ay, Az, visc_limit,
-                                        (1e-8 * c_s) ** 2)
+        if visc_limit == VISC_GIZMO:
+            vx, vy, vz = gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, eta_f,
+                                                  Ax, Ay, Az, rhoa, rhob, ma, mb, c_s, dt)
+        else:
+            rinv = 1.0 / r
+            vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,
+                                            dz * rinv, r, eta_f, Ax, Ay, Az, visc_limit,
+                                            (1e-8 * c_s) ** 2)
         Fx += vx
         Fy += vy
         Fz += vz

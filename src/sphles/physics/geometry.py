@@ -147,3 +147,42 @@ def face_area(dx, dy, dz, r, Vi, Wi, dWi, Bi, Vj, Wj, dWj, Bj):
         Ay = s * dy
         Az = s * dz
     return Ax, Ay, Az
+
+
+#: Condition number above which the H solve asks for more neighbours (GIZMO's
+#: CONDITION_NUMBER_DANGER; the regularisation threshold KAPPA_MAX is ten times it).
+KAPPA_DANGER = 1.0e3
+#: Face closure error above which the H solve asks for more neighbours.
+FCE_MORE_NEIGHBOURS = 0.35
+#: Face closure error (mean of the pair's) above which a face is reconstructed first order.
+FCE_LEAKY_FACE = 1.0
+
+
+@physics
+def face_closure_error(B, sx, E):
+    """Dimensionless face closure error of particle i (docs/method.md section 2):
+    FCE = sum_k |(B_i s_i)_k| / (D^2 tr E_i), s_i = sum_j W(r_ij, H_i) x_ij.  2 V_i B_i s_i is
+    the sum of i's one-sided face areas; FCE compares its mean component with the 2 D faces
+    of a cell of size dx^2 = V_i tr E_i.  Zero on a regular lattice."""
+    tr = E[0] + E[3] + E[5]
+    if not (tr > 0.0):
+        return 0.0
+    qx = B[0] * sx[0] + B[1] * sx[1] + B[2] * sx[2]
+    qy = B[1] * sx[0] + B[3] * sx[1] + B[4] * sx[2]
+    qz = B[2] * sx[0] + B[4] * sx[1] + B[5] * sx[2]
+    return (abs(qx) + abs(qy) + abs(qz)) / (9.0 * tr)
+
+
+@physics
+def neighbour_factor(kappa, fce):
+    """Factor (1 to 2) on N_ngb for particle i's next H solve: sqrt(1 + (kappa - kappa_0) /
+    KAPPA_DANGER) above kappa_0 = KAPPA_DANGER / 10, and at least FCE / FCE_MORE_NEIGHBOURS
+    when the face closure error exceeds FCE_MORE_NEIGHBOURS (GIZMO's safeguards for
+    ill-conditioned or leaky neighbourhoods; docs/method.md section 1)."""
+    f = 1.0
+    k0 = 0.1 * KAPPA_DANGER
+    if kappa > k0:
+        f = math.sqrt(1.0 + (kappa - k0) / KAPPA_DANGER)
+    if fce > FCE_MORE_NEIGHBOURS:
+        f = max(f, fce / FCE_MORE_NEIGHBOURS)
+    return min(f, 2.0)

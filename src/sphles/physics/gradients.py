@@ -12,11 +12,11 @@ import math
 from ..jit import physics
 
 #: Constants per slope_limiter_tolerance: (alpha factor, s for v and p, psi1, psi2).
-#: Tolerance 0 doubles alpha and uses first-order faces (psi1 = -1 flags the particle values
-#: as face values; the limited gradients still enter the viscous stress); 2 halves alpha;
-#: s for density is always 0.
+#: Tolerance 0 doubles alpha and runs the pairwise limiter with psi1 = psi2 = 0 (each face
+#: value clipped into [f_i, fbar] resp. [fbar, f_j], as GIZMO's SLOPE_LIMITER_TOLERANCE 0;
+#: not first-order faces); 2 halves alpha; s for density is always 0.
 LIMITER_CONSTANTS = {
-    0: (2.0, 0.0, -1.0, 0.0),
+    0: (2.0, 0.0, 0.0, 0.0),
     1: (1.0, 0.1, 0.5, 0.375),
     2: (0.5, 0.125, 0.75, 0.40),
 }
@@ -41,10 +41,29 @@ def gradient_limiter_factor(gnorm, d_plus, d_minus, H, alpha, s):
     """
     if gnorm <= 0.0:
         return 1.0
+    return min(1.0, limiter_allowance(d_plus, d_minus, s) / (alpha * H * gnorm))
+
+
+@physics
+def limiter_allowance(d_plus, d_minus, s):
+    """lim = min(a_small + s a_big, a_big), a_big/a_small the larger/smaller of |d+|, |d-|:
+    the change the limited gradient may make over alpha H."""
     a_big = max(abs(d_plus), abs(d_minus))
     a_small = min(abs(d_plus), abs(d_minus))
-    lim = min(a_small + s * a_big, a_big)
-    return min(1.0, lim / (alpha * H * gnorm))
+    return min(a_small + s * a_big, a_big)
+
+
+@physics
+def positivity_factor(f, gnorm, d_minus, lim, d_max):
+    """Factor <= 1 on the gradient of a positive quantity (rho, p) so that its linear
+    extrapolation over the whole stencil (the largest neighbour distance d_max) stays above
+    f_floor = min(f, max(0, min(f_min / 2, f - lim))), f_min = f + d_minus the smallest
+    neighbour value: the positivity safeguard of GIZMO's per-particle limiter
+    (docs/method.md section 3).  1 where the gradient or the stencil vanish."""
+    if gnorm <= 0.0 or d_max <= 0.0:
+        return 1.0
+    f_floor = min(f, max(0.0, min(0.5 * (f + d_minus), f - lim)))
+    return min(1.0, (f - f_floor) / (d_max * gnorm))
 
 
 @physics

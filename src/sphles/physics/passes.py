@@ -16,11 +16,12 @@ import math
 
 from ..jit import physics
 from ..kernels import kernel_w, kernel_w_dh
-from .eos import barotropic_pressure
+from .eos import barotropic_internal_energy, barotropic_pressure
 from .flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux, signal_velocity
-from .geometry import (effective_neighbour_number, minimum_image, mls_inverse,
-                       smoothing_length_update)
-from .gradients import gradient_limiter_factor, limiter_alpha, norm3
+from .geometry import (effective_neighbour_number, face_closure_error, minimum_image,
+                       mls_inverse, neighbour_factor, smoothing_length_update)
+from .gradients import (gradient_limiter_factor, limiter_allowance, limiter_alpha, norm3,
+                        positivity_factor)
 
 
 # -- array access (shared by all backends) ---------------------------------------------------
@@ -114,11 +115,12 @@ def particle_volume(m, n):
 # -- gradients (docs/method.md sections 2-3) -------------------------------------------------
 @physics
 def gradient_init():
-    """Accumulator: E_i (6), W x_ij (f_j - f_i) for rho, vx, vy, vz (4 x 3) and the extremes
-    max/min_j (f_j - f_i) of the four fields (8)."""
+    """Accumulator: E_i (6), W x_ij (f_j - f_i) for rho, vx, vy, vz (4 x 3), the extremes
+    max/min_j (f_j - f_i) of the four fields (8), sum_j W x_ij (3, the one-sided face
+    closure) and the largest r_ij^2 of the limiter's stencil."""
     z = 0.0
     return ((z, z, z, z, z, z), (z, z, z), (z, z, z), (z, z, z), (z, z, z),
-            (z, z, z, z, z, z, z, z))
+            (z, z, z, z, z, z, z, z), (z, z, z), z)
 
 
 @physics
@@ -128,13 +130,14 @@ def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hj, fi, fj):
     hm = max(hi, hj)
     if r2 >= hm * hm:
         return acc
-    E, sr, su, sv, sw, ex = acc
+    E, sr, su, sv, sw, ex, sx, d2 = acc
     dr = fj[0] - fi[0]
     du = fj[1] - fi[1]
     dv = fj[2] - fi[2]
     dw = fj[3] - fi[3]
     ex = (max(ex[0], dr), min(ex[1], dr), max(ex[2], du), min(ex[3], du),
           max(ex[4], dv), min(ex[5], dv), max(ex[6], dw), min(ex[7], dw))
+    d2 = max(d2, r2)
     if r2 < hi * hi:
         wk = kernel_w(kid, math.sqrt(r2), hi)
         wx = wk * dx
@@ -146,7 +149,8 @@ def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hj, fi, fj):
         su = (su[0] + wx * du, su[1] + wy * du, su[2] + wz * du)
         sv = (sv[0] + wx * dv, sv[1] + wy * dv, sv[2] + wz * dv)
         sw = (sw[0] + wx * dw, sw[1] + wy * dw, sw[2] + wz * dw)
-    return E, sr, su, sv, sw, ex
+        sx = (sx[0] + wx, sx[1] + wy, sx[2] + wz)
+    return E, sr, su, sv, sw, ex, sx, d2
 
 
 @physics
@@ -166,24 +170,33 @@ def limited(g, d_plus, d_minus, h, alpha, s):
 
 
 @physics
-def gradient_finish(acc, hi, alpha_factor, s_v, s_p, c_s):
-    """(B_i, kappa_i, grad rho_i, grad p_i, J_i): B = E^-1 with its condition number, the
-    limited gradients; grad p = c_s^2 grad rho (barotropic EOS) limited with s_p."""
-    E, sr, su, sv, sw, ex = acc
+def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s):
+    """(B_i, kappa_i, grad rho_i, grad p_i, J_i, FCE_i, neighbour factor): B = E^-1 with its
+    condition number, the limited gradients (grad p = c_s^2 grad rho, limited with s_p;
+    both kept positivity-preserving over the stencil), the face closure error and the
+    factor on N_ngb for the next H solve (docs/method.md sections 1-3)."""
+    E, sr, su, sv, sw, ex, sx, d2 = acc
     Bm, kappa = mls_inverse(E)
     alpha = limiter_alpha(kappa, alpha_factor)
     g = mls_apply(Bm, sr)
     gn = norm3(g[0], g[1], g[2])
+    d_max = max(hi, math.sqrt(d2))     # GIZMO: max(H_i, largest neighbour distance)
     br = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, 0.0)
-    bp = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, s_p)
+    br = min(br, positivity_factor(rho_i, gn, ex[1], limiter_allowance(ex[0], ex[1], 0.0),
+                                   d_max))
     c2 = c_s * c_s
+    bp = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, s_p)
+    bp = min(bp, positivity_factor(barotropic_pressure(rho_i, rho_ref, p_ref, c_s), c2 * gn,
+                                   c2 * ex[1], c2 * limiter_allowance(ex[0], ex[1], s_p),
+                                   d_max))
     grho = (br * g[0], br * g[1], br * g[2])
     gp = (bp * c2 * g[0], bp * c2 * g[1], bp * c2 * g[2])
     gu = limited(mls_apply(Bm, su), ex[2], ex[3], hi, alpha, s_v)
     gv = limited(mls_apply(Bm, sv), ex[4], ex[5], hi, alpha, s_v)
     gw = limited(mls_apply(Bm, sw), ex[6], ex[7], hi, alpha, s_v)
     J = (gu[0], gu[1], gu[2], gv[0], gv[1], gv[2], gw[0], gw[1], gw[2])
-    return Bm, kappa, grho, gp, J
+    fce = face_closure_error(Bm, sx, E)
+    return Bm, kappa, grho, gp, J, fce, neighbour_factor(kappa, fce)
 
 
 @physics
@@ -193,9 +206,11 @@ def gradient_fields(rho, v, j):
 
 
 @physics
-def store_gradients(i, out, B, kappa, grho, gp, J):
+def store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor):
     """Write gradient_finish's outputs for particle i."""
-    Bm, kap, gr, gpi, Ji = out
+    Bm, kap, gr, gpi, Ji, fc, nf = out
+    fce[i] = fc
+    ngb_factor[i] = nf
     for c in range(6):
         B[i, c] = Bm[c]
     kappa[i] = kap
@@ -215,18 +230,19 @@ def filter_width(H, f):
 
 # -- forces (paper eq. 4.2; docs/method.md sections 2-5) -------------------------------------
 @physics
-def face_state(i, vol, H, rho, v, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s):
-    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz), B, grad rho, grad p, J,
-    eta_SFS), p from the barotropic EOS (paper eq. 4.3)."""
+def face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s):
+    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz, m, FCE), B, grad rho,
+    grad p, J, eta_SFS), p from the barotropic EOS (paper eq. 4.3)."""
     return ((vol[i], H[i], rho[i], barotropic_pressure(rho[i], rho_ref, p_ref, c_s),
-             v[i, 0], v[i, 1], v[i, 2]),
+             v[i, 0], v[i, 1], v[i, 2], m[i], fce[i]),
             row6(B, i), row3(grho, i), row3(gp, i), row9(J, i), eta_sfs[i])
 
 
 @physics
 def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
-    """(dm, Fx, Fy, Fz, v_sig) of particle a from its face with b (b receives the exact
-    negatives of the rates); zero for r >= max(H_a, H_b).
+    """(dm, Fx, Fy, Fz, v_sig, Ax, Ay, Az) of particle a from its face with b (b receives
+    the exact negatives of the rates and of the face area A_ab); zero for
+    r >= max(H_a, H_b).
 
     Backends call it with a the particle of the lower id, so that the pair's rates are one
     computation whichever particle gathers them (exact antisymmetry in any loop order).
@@ -235,16 +251,17 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
     Pb, Bb, grb, gpb, Jb, eb = Sb
     hm = max(Pa[1], Pb[1])
     if r2 >= hm * hm:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
-    Fm, Fx, Fy, Fz = pair_flux(dx, dy, dz, r, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
+    Fm, Fx, Fy, Fz, Ax, Ay, Az = pair_flux(dx, dy, dz, r, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
                                Pb, Bb, grb, gpb, Jb, eb, prm.c_s, prm.eta, prm.visc_mode,
-                               prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame)
+                               prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
+                               prm.dt, prm.p_cap_factor)
     w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6], prm.c_s)
     if prm.frame == FRAME_EULERIAN:
         w = max(w, eulerian_signal_velocity(Pa[4], Pa[5], Pa[6], Pb[4], Pb[5], Pb[6],
                                             prm.c_s))
-    return Fm, Fx, Fy, Fz, w
+    return Fm, Fx, Fy, Fz, w, Ax, Ay, Az
 
 
 @physics
@@ -254,8 +271,13 @@ def force_finish(fx, fy, fz, m):
 
 
 @physics
-def store_forces(i, fm, fx, fy, fz, vs, m, force, mdot, vsig, acc):
-    """Write the force pass's outputs for particle i: F_i, dm_i/dt, v_sig,i, F_i / M_i."""
+def store_forces(i, fm, fx, fy, fz, vs, sa, sabs, m, force, mdot, vsig, acc, closure):
+    """Write the force pass's outputs for particle i: F_i, dm_i/dt, v_sig,i, F_i / M_i and
+    the face closure error |sum_j A_ij| / sum_j |A_ij| from sa = sum_j A_ij and sabs =
+    sum_j |A_ij| (zero on a regular lattice; docs/method.md section 2)."""
+    closure[i] = 0.0
+    if sabs > 0.0:
+        closure[i] = math.sqrt(sa[0] * sa[0] + sa[1] * sa[1] + sa[2] * sa[2]) / sabs
     force[i, 0] = fx
     force[i, 1] = fy
     force[i, 2] = fz
@@ -363,10 +385,11 @@ def _finite3(a):
 
 
 @physics
-def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt):
+def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt, closure, rho_ref, p_ref,
+                  c_s):
     """Particle i's share of the step summary (order of scheme.SERIES_SUMS, _MINS, _MAXS):
-    sums (m, m |v|^2, m v, V |curl v|^2, V eta_SFS 2 S_d:S_d, non-finite flag), minima
-    (rho, H, dt_i), maxima (rho, |v|, kappa, H)."""
+    sums (m, m |v|^2, m v, V |curl v|^2, V eta_SFS 2 S_d:S_d, non-finite flag, m u(rho), V),
+    minima (rho, H, dt_i), maxima (rho, |v|, kappa, H, face closure error)."""
     bad = 0.0
     if not (_finite3(x) and _finite3(v) and _finite3(a) and math.isfinite(rho)
             and math.isfinite(H)):
@@ -376,6 +399,7 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt):
     # in any precision.
     sums = (1.0 * m, 1.0 * (m * v2), 1.0 * (m * v[0]), 1.0 * (m * v[1]), 1.0 * (m * v[2]),
             1.0 * (vol * vorticity_squared(J)),
-            1.0 * (vol * eta_sfs * deviatoric_strain_squared(J)), bad)
+            1.0 * (vol * eta_sfs * deviatoric_strain_squared(J)), bad,
+            1.0 * (m * barotropic_internal_energy(rho, rho_ref, p_ref, c_s)), 1.0 * vol)
     return (sums, (1.0 * rho, 1.0 * H, 1.0 * dt),
-            (1.0 * rho, 1.0 * math.sqrt(v2), 1.0 * kappa, 1.0 * H))
+            (1.0 * rho, 1.0 * math.sqrt(v2), 1.0 * kappa, 1.0 * H, 1.0 * closure))

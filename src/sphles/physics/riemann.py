@@ -27,16 +27,6 @@ def hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
 
 
 @physics
-def rusanov_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
-    """Rusanov-type (local Lax-Friedrichs) interface pressure, the last-resort fallback:
-    p* = (p_L + p_R)/2 + S (rho_L + rho_R)/4 (v_L - v_R), S = max(|v_L|, |v_R|) + c,
-    clipped at zero."""
-    S = max(abs(v_L), abs(v_R)) + c
-    p = 0.5 * (p_L + p_R) + 0.25 * S * (rho_L + rho_R) * (v_L - v_R)
-    return max(p, 0.0)
-
-
-@physics
 def kt_momentum_flux(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
     """Kurganov-Tadmor interface in MFM form (Kurganov & Tadmor 2000; paper App. A).
 
@@ -52,19 +42,46 @@ def kt_momentum_flux(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
     return (f_L * p_R - f_R * p_L) / Dn, f_L * f_R / Dn
 
 
+#: GIZMO's bound on p*: P_CAP times the larger side's pressure plus approach ram pressure.
+P_CAP = 1.1
+#: Relaxation of the bound for the first-order retry.
+P_CAP_RETRY = 1.4
+
+
 @physics
-def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j, vj_n, p_j, c):
-    """HLLC p* with fallbacks: if p* is negative or not finite, retry with the first-order
-    (particle) states, then use the Rusanov estimate.  Never returns NaN for finite input."""
+def pressure_cap(rho_a, p_a, rho_b, p_b, dvx, dvy, dvz, ex, ey, ez, nx, ny, nz, factor):
+    """Largest acceptable p*: factor * P_CAP * max(p_a + rho_a w^2, p_b + rho_b w^2), w the
+    approach speed of the pair (the larger negative part of dv.e and dv.n, dv = v_b - v_a,
+    e = x_ab / r, n the face normal); factor 100 for slope_limiter_tolerance 2 (GIZMO's
+    press_tot_limiter, docs/method.md section 4)."""
+    w2 = 0.0
+    we = dvx * ex + dvy * ey + dvz * ez
+    if we < 0.0:
+        w2 = we * we
+    wn = dvx * nx + dvy * ny + dvz * nz
+    if wn < 0.0:
+        w2 = max(w2, wn * wn)
+    return factor * P_CAP * max(p_a + rho_a * w2, p_b + rho_b * w2)
+
+
+@physics
+def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j, vj_n, p_j, c,
+                       p_max):
+    """HLLC p* with GIZMO's safeguards: accepted if finite and in [0, p_max]; else HLLC of
+    the first-order (particle) states, accepted in [0, P_CAP_RETRY p_max]; else the HLLC
+    p* with the velocity jump ignored, (p_i rho_j + p_j rho_i)/(rho_i + rho_j), clipped at
+    zero.  Never returns NaN for finite input."""
     p, _ = hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c)
-    if p >= 0.0 and math.isfinite(p):
+    if p >= 0.0 and p <= p_max and math.isfinite(p):
         return p
     p, _ = hllc_star(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
-    if p >= 0.0 and math.isfinite(p):
+    if p >= 0.0 and p <= P_CAP_RETRY * p_max and math.isfinite(p):
         return p
-    p = rusanov_pressure(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
-    if math.isfinite(p):
-        return p
+    s = rho_i + rho_j
+    if s > 0.0:
+        p = (p_i * rho_j + p_j * rho_i) / s
+        if math.isfinite(p):
+            return max(p, 0.0)
     return 0.0
 
 

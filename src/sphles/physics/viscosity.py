@@ -2,10 +2,26 @@
 
 Velocity gradients J are 9-tuples in row-major order, J[3 a + b] = d v_a / d x_b.
 """
+import math
+
 from ..jit import physics
 
 #: Face combinations of the two particles' viscosities (``[scheme] viscosity_average``).
 VISCOSITY_AVERAGES = {"arithmetic": 0, "harmonic": 1}
+
+#: Viscous pair-force limiters (``[scheme] viscous_limiter``): none; "energy" (the two-point
+#: corrected face gradient, limited by :func:`limit_viscous_force`); "gizmo" (the mean face
+#: gradient with GIZMO's HLL-type and work limiters, :func:`gizmo_viscous_face_force`).
+VISC_NONE, VISC_ENERGY, VISC_GIZMO = 0, 1, 2
+VISCOUS_LIMITERS = {"none": VISC_NONE, "energy": VISC_ENERGY, "gizmo": VISC_GIZMO}
+
+#: Constants of the GIZMO-type limiter (docs/method.md section 5).
+HLL_CAP = 0.1            # |HLL term| <= HLL_CAP p_tot
+HLL_CAP_OPPOSED = 0.03   # ... <= HLL_CAP_OPPOSED p_tot where it opposes the mean-gradient flux
+HLL_CAP_ALIGNED = 0.009  # ... <= max(|F|/2, HLL_CAP_ALIGNED p_tot) where it is aligned with it
+OVERSHOOT = 0.005        # a component against a two-point flux larger than OVERSHOOT |F| is dropped
+WORK_ROUND_OFF = 1e-8    # relative size of F.dv below which the work test treats it as zero
+DV_FLOOR = 1e-8          # |dv| / c_s below which the work test is skipped
 
 
 @physics
@@ -75,14 +91,137 @@ def limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2):
 
 
 @physics
+def stress_dot_area(t, Ax, Ay, Az):
+    """tau . A for the symmetric 6-tuple tau."""
+    return (t[0] * Ax + t[1] * Ay + t[2] * Az,
+            t[1] * Ax + t[3] * Ay + t[4] * Az,
+            t[2] * Ax + t[4] * Ay + t[5] * Az)
+
+
+@physics
 def viscous_face_force(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r, eta_f, Ax, Ay, Az, limit, delta2):
-    """Viscous momentum change rate of i from the face with j: +tau(G_face) . A_ij,
-    optionally limited by :func:`limit_viscous_force`."""
+    """Viscous momentum change rate of i from the face with j: +tau(G_face) . A_ij with the
+    two-point corrected face gradient, limited by :func:`limit_viscous_force` unless
+    ``limit`` is VISC_NONE."""
     G = face_velocity_gradient(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r)
-    t = deviatoric_stress(G, eta_f)
-    Fx = t[0] * Ax + t[1] * Ay + t[2] * Az
-    Fy = t[1] * Ax + t[3] * Ay + t[4] * Az
-    Fz = t[2] * Ax + t[4] * Ay + t[5] * Az
-    if limit:
+    Fx, Fy, Fz = stress_dot_area(deviatoric_stress(G, eta_f), Ax, Ay, Az)
+    if limit != VISC_NONE:
         return limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2)
+    return Fx, Fy, Fz
+
+
+@physics
+def mean_gradient(Ji, Jj):
+    """(J_i + J_j)/2."""
+    return (0.5 * (Ji[0] + Jj[0]), 0.5 * (Ji[1] + Jj[1]), 0.5 * (Ji[2] + Jj[2]),
+            0.5 * (Ji[3] + Jj[3]), 0.5 * (Ji[4] + Jj[4]), 0.5 * (Ji[5] + Jj[5]),
+            0.5 * (Ji[6] + Jj[6]), 0.5 * (Ji[7] + Jj[7]), 0.5 * (Ji[8] + Jj[8]))
+
+
+@physics
+def two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz):
+    """u = [dv (x.n) + x (dv.n) - 2/3 (dv.x) n] / r, the velocity jump that the two-point
+    deviatoric stress eta (dv x^T + x dv^T - 2/3 (dv.x) I) / r^2 puts through the face:
+    its force on i is eta |A| u / r (dv = v_j - v_i, x = x_j - x_i, n = A/|A|)."""
+    xn = dx * nx + dy * ny + dz * nz
+    dn = dvx * nx + dvy * ny + dvz * nz
+    dx2 = (2.0 / 3.0) * (dvx * dx + dvy * dy + dvz * dz)
+    rinv = 1.0 / r
+    return ((dvx * xn + dx * dn - dx2 * nx) * rinv, (dvy * xn + dy * dn - dx2 * ny) * rinv,
+            (dvz * xn + dz * dn - dx2 * nz) * rinv)
+
+
+@physics
+def hll_viscous_weight(v_hll, rho_f, r, eta_f):
+    """k = (0.2 + K)/(0.2 + K + K^2), K = v_hll rho_f r / eta_f the face Reynolds number of
+    the signal speed: the HLL-type term 2 k rho_f v_hll |A| u is the two-point viscous flux
+    eta |A| 2u / r for K -> 0 and falls off as 1/K for K >> 1."""
+    K = v_hll * rho_f * r / eta_f
+    return (0.2 + K) / (0.2 + K + K * K)
+
+
+@physics
+def minmod(a, b):
+    """The smaller in magnitude of a and b if they have the same sign, else 0."""
+    if a * b <= 0.0:
+        return 0.0
+    if abs(a) < abs(b):
+        return a
+    return b
+
+
+@physics
+def gizmo_limit_component(F, hll, F_dir, p_tot):
+    """One component of the GIZMO-type limited viscous force from the mean-gradient force F,
+    the HLL-type term hll, the two-point force F_dir and the momentum scale p_tot.
+
+    hll is capped at HLL_CAP p_tot, then at HLL_CAP_OPPOSED p_tot if it opposes F or at
+    max(|F|/2, HLL_CAP_ALIGNED p_tot) if not; F' = minmod(F, F + hll), so the HLL term can
+    only shrink (or cancel) a mean-gradient flux that disagrees with the two-point estimate.
+    A component of F' against F_dir is dropped where |F_dir| > OVERSHOOT |F'|.
+    """
+    cap = HLL_CAP * p_tot
+    if abs(hll) > cap:
+        hll *= cap / abs(hll)
+    if F * hll <= 0.0:
+        cap = HLL_CAP_OPPOSED * p_tot
+    else:
+        cap = max(0.5 * abs(F), HLL_CAP_ALIGNED * p_tot)
+    if abs(hll) > cap:
+        hll *= cap / abs(hll)
+    Fl = minmod(F, F + hll)
+    if F_dir * Fl < 0.0 and abs(F_dir) > OVERSHOOT * abs(Fl):
+        return 0.0
+    return Fl
+
+
+@physics
+def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay, Az,
+                             rho_i, rho_j, m_i, m_j, c_s, dt):
+    """Viscous momentum change rate of i from the face with j as GIZMO builds it (Hopkins
+    2016, MNRAS 466, 3387; GIZMO's Navier-Stokes viscosity, docs/method.md section 5).
+
+    F = tau(G) . A_ij with the mean face gradient G = (J_i + J_j)/2, then per component
+    :func:`gizmo_limit_component` with the HLL-type term 2 k rho_f v_hll |A| u
+    (u = :func:`two_point_velocity`, rho_f = (rho_i + rho_j)/2, v_hll = |dv.x|/(2r) + c_s,
+    k = :func:`hll_viscous_weight`), the two-point force eta_f |A| u / r and
+    p_tot = min(m_i, m_j) |dv| / dt.  Then the pair's work: F is dropped if F.dv < 0 (it
+    would raise the pair's relative kinetic energy; beyond round-off: WORK_ROUND_OFF,
+    DV_FLOOR), and
+    scaled down so that
+    |F.dv| dt <= (m_i + m_j) |dv|^2 / 4.  dt <= 0 (the first evaluation) switches the
+    dt-based caps off.  GIZMO's lab-frame cap on the energy-equation flux F.v_face is left
+    out: sphles has no energy equation, and the cap would break Galilean invariance.
+    """
+    Fx, Fy, Fz = stress_dot_area(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
+    Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+    nx = Ax / Aabs
+    ny = Ay / Aabs
+    nz = Az / Aabs
+    ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz)
+    rho_f = 0.5 * (rho_i + rho_j)
+    v_hll = 0.5 * abs(dvx * dx + dvy * dy + dvz * dz) / r + c_s
+    g = 2.0 * rho_f * hll_viscous_weight(v_hll, rho_f, r, eta_f) * v_hll * Aabs
+    fd = eta_f * Aabs / r
+    dv2 = dvx * dvx + dvy * dvy + dvz * dvz
+    p_tot = math.inf
+    if dt > 0.0:
+        p_tot = min(m_i, m_j) * math.sqrt(dv2) / dt
+    Fx = gizmo_limit_component(Fx, g * ux, fd * ux, p_tot)
+    Fy = gizmo_limit_component(Fy, g * uy, fd * uy, p_tot)
+    Fz = gizmo_limit_component(Fz, g * uz, fd * uz, p_tot)
+    work = Fx * dvx + Fy * dvy + Fz * dvz
+    # the switch must not flip on round-off, or the scheme would depend on the frame: a
+    # force perpendicular to dv is kept, and so is any force where |dv| is below the
+    # velocity floor 1e-8 c_s (there the direction of dv is round-off, e.g. two particles
+    # at rest in one frame and moving together in another)
+    if (dv2 > (DV_FLOOR * c_s) ** 2
+            and work < -WORK_ROUND_OFF * math.sqrt((Fx * Fx + Fy * Fy + Fz * Fz) * dv2)):
+        return 0.0, 0.0, 0.0
+    if dt > 0.0:
+        ke = 0.25 * (m_i + m_j) * dv2
+        q = work * dt
+        if q > ke:
+            s = ke / q
+            return Fx * s, Fy * s, Fz * s
     return Fx, Fy, Fz

@@ -1,0 +1,78 @@
+"""sphles against GIZMO on the same 24^3 initial particles (../shared/reference/gizmo, copied to
+``src/sphles/data/gizmo``): runs the paper configuration with the EOS and viscosity of one
+GIZMO run plus any overrides, and tables e_v(t) and the relative difference.
+
+    python benchmarks/gizmo_compare.py --pair p25_re100 --name base [--set scheme.x=y ...]
+    python benchmarks/gizmo_compare.py --pair p25_re100 --table runs/gizmo/p25_re100_*
+
+Pairs: p25_re100 (GIZMO p = 24.975 rho^1.001, sphles p_ref = 25), gamma4_re100 (GIZMO
+p = 6.25 rho^4, sphles p_ref = 6.25, the paper's EOS) and the same at Re = 1e4.
+"""
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sphles.io.series import read_series
+from sphles.reference import gizmo_series
+
+PAIRS = {
+    "p25_re100": ("gizmo_re100_n24_p25", ["fluid.p_ref=25.0", "fluid.eta=0.01"], 10.0),
+    "gamma4_re100": ("gizmo_re100_n24_gamma4", ["fluid.p_ref=6.25", "fluid.eta=0.01"], 10.0),
+    "p25_re1e4": ("gizmo_re1e4_n24_p25", ["fluid.p_ref=25.0", "fluid.eta=1e-4"], 14.0),
+    "gamma4_re1e4": ("gizmo_re1e4_n24_gamma4", ["fluid.p_ref=6.25", "fluid.eta=1e-4"], 14.0),
+}
+TIMES = {10.0: (1, 2, 4, 6, 8, 10), 14.0: (1, 2, 5, 9, 12, 14)}
+
+
+def value_at(t, e, when):
+    return float(np.interp(when, t, e))
+
+
+def table(pair, run_dirs, stream=sys.stdout):
+    ref, _, t_end = PAIRS[pair]
+    g = gizmo_series(ref)
+    times = TIMES[t_end]
+    stream.write("| run | " + " | ".join(f"t = {w:g}" for w in times) + " |\n")
+    stream.write("|---|" + "---|" * len(times) + "\n")
+    stream.write(f"| GIZMO ({ref}) | " + " | ".join(
+        f"{value_at(g['t'], g['e_v'], w):.4f}" for w in times) + " |\n")
+    for rd in run_dirs:
+        s = read_series(Path(rd) / "series.csv")
+        cells = []
+        for w in times:
+            if w > s["t"][-1] + 1e-9:
+                cells.append("–")
+                continue
+            ev = value_at(s["t"], s["e_v"], w)
+            gv = value_at(g["t"], g["e_v"], w)
+            cells.append(f"{ev:.4f} ({100 * (ev / gv - 1):+.1f} %)")
+        stream.write(f"| {Path(rd).name} | " + " | ".join(cells) + " |\n")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--pair", choices=sorted(PAIRS), default="p25_re100")
+    p.add_argument("--name", help="run name (runs/gizmo/<pair>_<name>)")
+    p.add_argument("--set", action="append", default=[], help="extra override")
+    p.add_argument("--config", default="examples/taylor_green_paper.toml")
+    p.add_argument("--table", nargs="*", help="only table these run directories")
+    a = p.parse_args()
+    if a.table is not None:
+        table(a.pair, a.table)
+        return
+    ref, sets, t_end = PAIRS[a.pair]
+    out = Path("runs/gizmo") / f"{a.pair}_{a.name}"
+    cmd = [str(Path(sys.executable).parent / "sphles"), "run", a.config, "--force", "--no-plot",
+           "-o", str(out), "--set", "case.n=24", "--set", f"run.t_end={t_end}",
+           "--set", "run.snapshot_times=[]", "--set", "run.checkpoint_interval=0"]
+    for s in sets + a.set:
+        cmd += ["--set", s]
+    subprocess.run(cmd, check=True)
+    table(a.pair, [out])
+
+
+if __name__ == "__main__":
+    main()

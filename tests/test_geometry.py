@@ -57,7 +57,7 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
     gp = np.zeros((st.n, 3)); J = np.zeros((st.n, 9))
     prm = sim.params._replace(c_s=5.0, alpha_factor=1e-12, s_v=1.0, s_p=1.0)
     cpu.gradient_loop(st.x, sim.backend.box, nl.start, nl.end, nl.nbr, st.H, rho, v, prm,
-                      B, kap, gr, gp, J)
+                      B, kap, gr, gp, J, np.zeros(st.n), np.ones(st.n))
     inside = _interior(sim)
     assert inside.sum() > 20
     assert np.max(np.abs(gr[inside] - g_rho)) < 1e-12

@@ -57,22 +57,20 @@ def taylor_green(cfg):
 
 def _tgv_density(cfg, dp):
     """rho of the pressure perturbation dp from the barotropic EOS; ConfigError if that
-    density leaves run.density_band (it is negative where c_s^2 < |dp| / rho_ref)."""
+    density is not positive (where c_s^2 < |dp| / rho_ref): such a run cannot start.  (A
+    positive density outside run.density_band stops the run after its first step.)"""
     f = cfg.fluid
     if cfg.case.initial_pressure == "uniform":
         return np.full(dp.shape, f.rho_ref)
     rho = barotropic_density(f.p_ref + dp, f.rho_ref, f.p_ref, f.c_s)
-    lo, hi = (b * f.rho_ref for b in cfg.run.density_band)
-    if not (np.all(np.isfinite(rho)) and rho.min() >= lo and rho.max() <= hi):
-        # rho_ref +- max|dp| / c_s^2 must stay inside the band
-        need = math.sqrt(float(np.max(np.abs(dp))) / (f.rho_ref * min(1.0 - lo / f.rho_ref,
-                                                                     hi / f.rho_ref - 1.0)))
+    if not (np.all(np.isfinite(rho)) and rho.min() > 0.0):
+        need = math.sqrt(float(np.max(np.abs(dp))) / f.rho_ref)
         raise ConfigError(
             f"initial state: the Taylor-Green pressure field (|p - p_ref| up to "
             f"{np.max(np.abs(dp)):.4g}) gives, with fluid.c_s = {f.c_s:g}, densities from "
-            f"{rho.min():.4g} to {rho.max():.4g} (rho = rho_ref + (p - p_ref)/c_s^2), outside "
-            f"run.density_band = {list(cfg.run.density_band)} x rho_ref; use fluid.c_s >= "
-            f"{need:.3g}, a wider band, or case.initial_pressure = \"uniform\"")
+            f"{rho.min():.4g} to {rho.max():.4g} (rho = rho_ref + (p - p_ref)/c_s^2); "
+            f"positive densities need fluid.c_s > {need:.3g} (well above it for a weakly "
+            f"compressible run), or case.initial_pressure = \"uniform\"")
     return rho
 
 

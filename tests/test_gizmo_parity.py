@@ -1,0 +1,229 @@
+"""GIZMO parity (docs/method.md sections 1-5): the viscous flux and its limiter, the face
+viscosity, the safeguards (positivity, more neighbours, leaky faces; the p* cap is in
+test_riemann.py), the initial-state check and the energy budget of series.csv."""
+import math
+
+import numpy as np
+import pytest
+
+from sphles import Simulation, load_config
+from sphles.cases import make_initial_state
+from sphles.config import ConfigError
+from sphles.diagnostics.energy import series_row
+from sphles.physics.eos import barotropic_internal_energy
+from sphles.physics.flux import pair_flux
+from sphles.physics.geometry import face_closure_error, neighbour_factor
+from sphles.physics.gradients import positivity_factor
+from sphles.physics.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
+                                      stress_dot_area)
+from sphles.reference import gizmo_series
+
+
+def _gizmo(J, Jj, dv, x, eta, A, dt, m=0.02, c=5.0):
+    r = float(np.linalg.norm(x))
+    return np.array(gizmo_viscous_face_force(tuple(J), tuple(Jj), *dv, *x, r, eta, *A,
+                                             1.0, 1.0, m, m, c, dt))
+
+
+def test_paper_configuration_follows_gizmo():
+    cfg = load_config("examples/taylor_green_paper.toml")
+    assert cfg.scheme.viscosity_average == "harmonic"
+    assert cfg.scheme.viscous_limiter == "gizmo"
+    # older configurations with a boolean limiter still load
+    assert load_config(None, ["scheme.viscous_limiter=true"]).scheme.viscous_limiter == "energy"
+
+
+def test_gizmo_viscous_force_is_the_mean_gradient_flux_of_a_linear_field():
+    """v = G x: both particles carry the exact gradient, the two-point estimate agrees, so no
+    limiter acts and F = tau(G) . A exactly (the 'energy' mode's two-point corrected face
+    gradient gives the same here, but differs on curved fields)."""
+    G = np.array([[0.3, 1.2, -0.4], [0.1, -0.5, 0.7], [-0.2, 0.6, 0.2]])
+    x = np.array([0.21, -0.08, 0.13])
+    A = 0.05 * x / np.linalg.norm(x) + np.array([0.003, -0.002, 0.001])
+    F = _gizmo(G.ravel(), G.ravel(), G @ x, x, 1e-2, A, 0.02)
+    exact = np.array(stress_dot_area(deviatoric_stress(tuple(G.ravel()), 1e-2), *A))
+    assert np.allclose(F, exact, rtol=1e-13, atol=0)
+    assert F @ (G @ x) > 0      # dissipative: pulls i towards j's velocity
+
+
+def test_gizmo_viscous_force_never_does_positive_work_and_is_bounded():
+    """Random gradients and velocity jumps (noise: J unrelated to dv): the limited pair force
+    on i never has F . (v_j - v_i) < 0, and |F . dv| dt <= (m_i + m_j) |dv|^2 / 4."""
+    rng = np.random.default_rng(3)
+    dropped = 0
+    for _ in range(3000):
+        J, Jj = rng.normal(size=9), rng.normal(size=9)
+        x = rng.normal(size=3) * 0.2
+        dv = rng.normal(size=3) * 0.1
+        A = rng.normal(size=3) * 0.02
+        dt = 0.02
+        F = _gizmo(J, Jj, dv, x, 0.05, A, dt)
+        work = F @ dv
+        assert work >= -1e-8 * np.linalg.norm(F) * np.linalg.norm(dv)
+        assert abs(work) * dt <= 0.25 * 0.04 * (dv @ dv) * (1 + 1e-12)
+        dropped += not F.any()
+    assert dropped > 0           # the work test did act on some noisy pairs
+
+
+def test_gizmo_viscous_component_against_the_two_point_flux_is_dropped():
+    """Mean gradient says one thing, the particles' velocities the opposite: the x component
+    of the flux, which opposes the two-point estimate, goes (the 'energy' mode would keep a
+    part of it)."""
+    G = np.zeros((3, 3))
+    G[0, 1] = 1.0                       # dv_x/dy = +1 from the gradients
+    x = np.array([0.0, 0.2, 0.0])
+    dv = np.array([-0.2, 0.0, 0.0])     # but v_x falls from i to j
+    A = np.array([0.0, 0.05, 0.0])
+    F = _gizmo(G.ravel(), G.ravel(), dv, x, 1e-2, A, 0.02)
+    assert F[0] == 0.0
+
+
+def test_harmonic_face_viscosity_where_one_side_has_no_eddy_viscosity(cfg_factory):
+    """The paper configuration's face viscosity is the harmonic mean of eta + eta_SFS: a pair
+    with eta_SFS = 0 on one side sees at most 2 eta, not eta + eta_SFS/2."""
+    from sphles.physics.viscosity import VISCOSITY_AVERAGES, face_viscosity
+    cfg = load_config("examples/taylor_green_paper.toml")
+    mode = VISCOSITY_AVERAGES[cfg.scheme.viscosity_average]
+    eta = cfg.fluid.eta
+    assert face_viscosity(eta, 100 * eta, 0.0, mode) < 2 * eta
+
+
+def test_positivity_factor_keeps_the_extrapolation_positive():
+    """A steep density gradient (the plain limiter allows f - |g| d_max < 0 because
+    lim / (alpha H) reaches 4 lim / H): limited, f - |g| d_max >= f_min / 2 >= 0."""
+    f, d_minus, lim, d_max = 1.0, -0.9, 0.9, 1.0
+    g = 3.0                                  # f - g d_max = -2 unlimited
+    b = positivity_factor(f, g, d_minus, lim, d_max)
+    assert b < 1
+    assert f - b * g * d_max >= 0.5 * (f + d_minus) - 1e-15
+    # a gentle gradient is untouched
+    assert positivity_factor(1.0, 0.01, -0.01, 0.01, 1.0) == 1.0
+
+
+def test_neighbour_factor():
+    assert neighbour_factor(1.0, 0.0) == 1.0
+    assert neighbour_factor(100.0, 0.35) == 1.0
+    assert abs(neighbour_factor(1100.0, 0.0) - math.sqrt(2.0)) < 1e-15
+    assert abs(neighbour_factor(1.0, 0.525) - 1.5) < 1e-15
+    assert neighbour_factor(1e9, 5.0) == 2.0
+
+
+def test_face_closure_error_vanishes_on_a_lattice_and_grows_near_a_hole(cfg_factory):
+    """On the lattice FCE and |sum A|/sum|A| are round-off and the H solve keeps N_ngb; with
+    two planes of particles removed, the particles at the edge of the gap have FCE and
+    closure errors orders of magnitude above round-off."""
+    cfg = cfg_factory("case.name=uniform", "case.n=12", "fluid.c_s=1.0", "fluid.p_ref=0.25",
+                      "fluid.eta=0.0")
+    sim = Simulation(cfg)
+    fce, closure, nf = sim.host("fce", "closure", "ngb_factor")
+    assert np.max(fce) < 1e-12 and np.max(closure) < 1e-12 and np.all(nf == 1.0)
+    st = make_initial_state(cfg)
+    keep = st.x[:, 0] > 2.0 * (2 * math.pi / 12)           # remove two planes of particles
+    st.x, st.v, st.m, st.ids = st.x[keep], st.v[keep], st.m[keep], np.arange(keep.sum())
+    st.H = np.zeros(keep.sum())
+    sim = Simulation(cfg, state=st)
+    fce, closure = sim.host("fce", "closure")
+    assert fce.max() > 0.05 and closure.max() > 0.05
+
+
+def test_more_neighbours_where_the_factor_asks_for_them(cfg_factory):
+    """The H solve targets N_ngb * ngb_factor: particles given factor 1.5 end with
+    N_eff = 192 +- 1.5 * tolerance, the others with 128; one pass later the factor is back at
+    1 (a lattice is well conditioned and closed)."""
+    cfg = cfg_factory("case.name=uniform", "case.n=12", "fluid.c_s=1.0", "fluid.p_ref=0.25",
+                      "fluid.eta=0.0")
+    sim = Simulation(cfg)
+    f = np.ones(sim.n)
+    f[::7] = 1.5
+    sim.backend.upload({"ngb_factor": f})
+    sim.evaluate("v")
+    H, n, nf = sim.host("H", "n", "ngb_factor")
+    n_eff = 4 * math.pi / 3 * H ** 3 * n
+    tol = max(0.05, cfg.scheme.n_ngb / 640)
+    assert np.all(np.abs(n_eff - cfg.scheme.n_ngb * f) <= tol * f + 1e-9)
+    assert np.all(nf == 1.0)
+
+
+def test_face_closure_error_of_a_one_sided_stencil_triggers_the_safeguards():
+    """Neighbours only in a half-space (a free surface): FCE is large enough to ask for more
+    neighbours; a full stencil gives zero."""
+    from sphles.kernels import kernel_id, kernel_w
+    from sphles.physics.geometry import FCE_MORE_NEIGHBOURS, mls_inverse
+    kid, H = kernel_id("wendland_c4"), 3.1
+    g = np.arange(-3, 4, dtype=float)
+    pts = np.array([(a, b, c) for a in g for b in g for c in g if 0 < a * a + b * b + c * c])
+    def fce_of(p):
+        w = np.array([kernel_w(kid, float(np.linalg.norm(q)), H) for q in p])
+        E = np.einsum("i,ij,ik->jk", w, p, p)
+        s = (w[:, None] * p).sum(axis=0)
+        E6 = (E[0, 0], E[0, 1], E[0, 2], E[1, 1], E[1, 2], E[2, 2])
+        B, _ = mls_inverse(E6)
+        return face_closure_error(B, tuple(s), E6)
+    assert fce_of(pts) < 1e-12
+    corner = pts[(pts[:, 0] >= 0) & (pts[:, 1] >= 0) & (pts[:, 2] >= 0)]
+    assert neighbour_factor(1.0, fce_of(corner)) > 1.0
+    assert fce_of(corner) > FCE_MORE_NEIGHBOURS
+
+
+def test_leaky_face_uses_first_order_states():
+    """0.5 (FCE_a + FCE_b) > 1: the pair's flux is the one of zero gradients."""
+    P = lambda rho, vx, fce: (0.01, 1.0, rho, 6.25 + 25 * (rho - 1), vx, 0.0, 0.0, 0.01, fce)
+    B = (100.0, 0.0, 0.0, 100.0, 0.0, 100.0)
+    g = (3.0, 0.0, 0.0)
+    J = (1.0,) + (0.0,) * 8
+    z3, z9 = (0.0,) * 3, (0.0,) * 9
+    args = (0.3, 0.0, 0.0, 0.3, 0)
+    tail = (5.0, 0.0, 0, 0, 0.5, 0.375, 0, 0, 0.0, 1.0)
+    leaky = pair_flux(*args, P(1.0, 0.0, 1.5), B, g, g, J, 0.0,
+                      P(1.01, 0.1, 1.5), B, g, g, J, 0.0, *tail)
+    first = pair_flux(*args, P(1.0, 0.0, 0.0), B, z3, z3, z9, 0.0,
+                      P(1.01, 0.1, 0.0), B, z3, z3, z9, 0.0, *tail)
+    second = pair_flux(*args, P(1.0, 0.0, 0.0), B, g, g, J, 0.0,
+                       P(1.01, 0.1, 0.0), B, g, g, J, 0.0, *tail)
+    assert leaky == first and leaky != second
+
+
+def test_initial_state_that_cannot_work_is_refused(cfg_factory):
+    cfg = load_config("examples/taylor_green_paper.toml", ["fluid.c_s=0.05", "case.n=8"])
+    with pytest.raises(ConfigError, match="positive densities need fluid.c_s > "):
+        make_initial_state(cfg)
+
+
+def test_energy_budget_columns(cfg_factory):
+    """e_int = (1/V) sum m u(rho), e_tot = e_v + e_int, volume_ratio = sum V / V_box, the
+    closure error columns: compared with the fields."""
+    cfg = cfg_factory("case.n=10", "fluid.eta=0.01")
+    sim = Simulation(cfg)
+    sim.step()
+    row = series_row(sim)
+    V = float(np.prod(sim.box))
+    m, rho, vol, closure = sim.host("m", "rho", "vol", "closure")
+    fl = cfg.fluid
+    e_int = sum(mi * barotropic_internal_energy(r, fl.rho_ref, fl.p_ref, fl.c_s)
+                for mi, r in zip(m, rho)) / V
+    assert abs(row["e_int"] - e_int) < 1e-12 * max(abs(e_int), 1e-12)
+    assert abs(row["e_tot"] - row["e_v"] - row["e_int"]) < 1e-15
+    assert abs(row["volume_ratio"] - vol.sum() / V) < 1e-13
+    assert row["closure_median"] == np.median(closure)
+    assert row["closure_max"] == closure.max() > 0
+    # the lattice bias of the kernel sum: sum V_i slightly below V_box at N_ngb = 128
+    assert 0.99 < row["volume_ratio"] < 1.0
+
+
+def test_internal_energy_is_the_work_of_compression():
+    """du/drho = p/rho^2 (finite difference) and u(rho_ref) = 0."""
+    args = (1.0, 6.25, 5.0)
+    assert barotropic_internal_energy(1.0, *args) == 0.0
+    for rho in (0.9, 1.0, 1.07):
+        h = 1e-6
+        du = (barotropic_internal_energy(rho + h, *args)
+              - barotropic_internal_energy(rho - h, *args)) / (2 * h)
+        p = 6.25 + 25.0 * (rho - 1.0)
+        assert abs(du - p / rho ** 2) < 1e-7
+
+
+def test_gizmo_reference_series_ship_with_the_package():
+    g = gizmo_series("gizmo_re100_n24_p25")
+    assert g["t"][0] == 0.0 and abs(g["e_v"][0] - 0.125) < 1e-12
+    with pytest.raises(ValueError):
+        gizmo_series("nonsense")

@@ -45,30 +45,22 @@ def test_interface_pressure_never_nan_or_negative():
 
 
 def test_interface_pressure_respects_the_gizmo_cap():
-    """A strongly approaching pair (HLLC p* = p + rho c dv/2 > 1.1 (p + rho w^2)) falls back
-    to the first-order states and then to the velocity-free estimate, never above 1.4 times
-    the cap; an acoustic pair below the cap is untouched (today's code ignored the cap)."""
+    """Reconstructed states whose HLLC p* exceeds 1.4 times GIZMO's bound
+    1.1 (p + rho w^2) fall back to the first-order states' p*; below it they are kept
+    (today's code ignored the bound)."""
     rho, p, c = 1.0, 1.0, 5.0
-    # approach w = 2: HLLC p* = 8 > 1.4 cap = 1.4 * 1.1 (1 + 4) = 7.7
-    cap = pressure_cap(rho, p, rho, p, -2.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
-    assert abs(cap - 1.1 * (p + 4.0)) < 1e-12
-    raw, _ = hllc_star(rho, 1.0, p, rho, -1.0, p, c)
-    assert raw > 1.4 * cap
-    ps = interface_pressure(rho, 1.0, p, rho, -1.0, p, rho, 1.0, p, rho, -1.0, p, c, cap)
-    assert 0.0 <= ps <= 1.4 * cap
-    assert abs(ps - p) < 1e-12          # (p_i rho_j + p_j rho_i)/(rho_i + rho_j)
-    # the first-order retry is taken when the reconstructed states overshoot but the
-    # particle states do not
-    face, _ = hllc_star(rho, 1.0, p, rho, -1.0, p, c)
-    ok, _ = hllc_star(rho, 0.1, p, rho, -0.1, p, c)
     cap = pressure_cap(rho, p, rho, p, -0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
-    assert face > cap and cap < ok <= 1.4 * cap
+    assert abs(cap - 1.1 * (p + 0.04)) < 1e-12
+    face, _ = hllc_star(rho, 1.0, p, rho, -1.0, p, c)      # reconstruction overshoots
+    first, _ = hllc_star(rho, 0.1, p, rho, -0.1, p, c)
+    assert face > 1.4 * cap
     assert interface_pressure(rho, 1.0, p, rho, -1.0, p, rho, 0.1, p, rho, -0.1, p, c,
-                              cap) == ok
-    p = 6.25
-    # a weak acoustic pair stays the plain HLLC value
-    cap = pressure_cap(rho, p, rho, p, -0.02, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
-    raw, _ = hllc_star(rho, 0.01, p, rho, -0.01, p, c)
-    assert raw < cap
-    assert interface_pressure(rho, 0.01, p, rho, -0.01, p, rho, 0.01, p, rho, -0.01, p, c,
-                              cap) == raw
+                              cap) == first
+    # between the bound and 1.4 times it the reconstructed p* stays
+    mid, _ = hllc_star(rho, 0.11, p, rho, -0.11, p, c)
+    assert cap < mid <= 1.4 * cap
+    assert interface_pressure(rho, 0.11, p, rho, -0.11, p, rho, 0.1, p, rho, -0.1, p, c,
+                              cap) == mid
+    # a failed first-order retry ends at the velocity-free estimate
+    assert interface_pressure(rho, 1.0, p, rho, -1.0, p, rho, 1.0, -50.0, rho, -1.0, 2.0, c,
+                              cap) == max(0.0, (-50.0 + 2.0) / 2)

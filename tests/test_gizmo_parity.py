@@ -21,8 +21,9 @@ from sphles.reference import gizmo_series
 
 def _gizmo(J, Jj, dv, x, eta, A, dt, m=0.02, c=5.0):
     r = float(np.linalg.norm(x))
-    return np.array(gizmo_viscous_face_force(tuple(J), tuple(Jj), *dv, *x, r, eta, *A,
-                                             1.0, 1.0, m, m, c, dt))
+    a = float(np.linalg.norm(A))
+    return np.array(gizmo_viscous_face_force(tuple(J), tuple(Jj), *dv, *x, r, eta, *A, a,
+                                             *(np.asarray(A) / a), 1.0, 1.0, m, m, c, dt))
 
 
 def test_paper_configuration_follows_gizmo():

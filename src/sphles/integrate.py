@@ -18,7 +18,8 @@ from .backends.base import NeighbourRadiusError
 from .cases import make_initial_state
 from .config import Config
 from .physics.flux import FRAME_EULERIAN
-from .scheme import CHECKPOINT_FIELDS, lattice_smoothing_length, make_params
+from .scheme import (CHECKPOINT_FIELDS, fields_with_role, lattice_smoothing_length,
+                     make_params)
 from .sfs import get_model
 from .state import DTYPES, ParticleState
 
@@ -147,8 +148,10 @@ class Simulation:
         return cls(cfg, state=st, _restore=ck)
 
     def _restore(self, ck):
-        self.backend.upload({k: np.asarray(ck[k]) for k in ("acc", "force", "mdot", "ngb_factor")
-                             if k in ck})
+        # the carried fields other than H (which travels with the state); a field that an
+        # older checkpoint lacks keeps its allocation value
+        self.backend.upload({k: np.asarray(ck[k]) for k in fields_with_role("carried")
+                             if k != "H" and k in ck})
         self.t = float(ck["t"])
         self.step_count = int(ck["step_count"])
         self.dt = float(ck["dt"])

@@ -43,7 +43,7 @@ class Field:
     kind: str = "real"
     snapshot: str | None = None
     doc: str = ""
-    initial: float = 0.0     # value at allocation
+    initial: float | None = None   # value at allocation (None: written before it is read)
 
     def shape(self, n):
         return (n,) if self.components == 1 else (n, self.components)
@@ -73,7 +73,8 @@ FIELDS = (
     Field("grad_p", 3, "derived", doc="limited pressure gradient"),
     Field("J", 9, "derived", snapshot="VelocityGradient",
           doc="limited velocity gradient, J[3a+b] = dv_a/dx_b"),
-    Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", doc="eddy viscosity"),
+    Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initial=0.0,
+          doc="eddy viscosity (never written without a model)"),
     Field("vsig", 1, "derived", doc="largest pair signal velocity"),
     Field("closure", 1, "derived",
           doc="face closure error |sum_j A_ij| / sum_j |A_ij| of the force pass"),
@@ -130,7 +131,7 @@ class SchemeParams(NamedTuple):
     alpha_factor: float      # slope-limiter alpha factor of the tolerance
     s_v: float               # limiter constant s of v
     s_p: float               # limiter constant s of p
-    psi1: float              # pairwise limiter psi1 (< 0: first-order faces)
+    psi1: float              # pairwise limiter psi1
     psi2: float              # pairwise limiter psi2
     p_cap_factor: float      # factor on the bound of p* (riemann.pressure_cap)
     rho_ref: float           # EOS rho_ref

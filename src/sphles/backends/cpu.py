@@ -50,9 +50,8 @@ def density_loop(x, box, start, end, nbr, H, Hcap, ngb_factor, n_out, prm):
             for k in range(start[i], end[i]):
                 _, _, _, r2 = separation(x, i, nbr[k], box)
                 acc = density_pair(acc, prm.kid, r2, h)
-            h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i],
-                                               prm.n_ngb * ngb_factor[i],
-                                               prm.h_tol * ngb_factor[i])
+            h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i], prm.n_ngb,
+                                               prm.h_tol, ngb_factor[i])
             if status != H_ITERATE:
                 break
         H[i] = h
@@ -133,8 +132,8 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
-                Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                                prm.p_ref, prm.c_s)
+                Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                                prm.rho_ref, prm.p_ref, prm.c_s)
                 Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(dx, dy, dz, r2, Si, Sj, prm)
                 A = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
                 fx += Fx
@@ -309,8 +308,8 @@ class CPUBackend(Backend):
         super().__init__(params, box, n, dtype, skin, sfs_function)
         numba.set_num_threads(min(threads or numba.config.NUMBA_NUM_THREADS,
                                   numba.config.NUMBA_NUM_THREADS))
-        self.f = {f.name: np.full(f.shape(n), f.initial, np.int64 if f.kind == "int" else dtype)
-                  for f in FIELDS}
+        self.f = {f.name: np.full(f.shape(n), f.initial or 0,
+                                  np.int64 if f.kind == "int" else dtype) for f in FIELDS}
         self._fbuf = np.zeros((FORCE_CHUNKS, n, FORCE_COLUMNS), dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, n), dtype)
         self.neighbours = None
@@ -439,8 +438,9 @@ class CPUBackend(Backend):
         t0 = time.perf_counter()
         force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["vol"],
                    f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
-                   f["eta_sfs"], f[mass], f["fce"], self.params._replace(dt=float(dt)), self._fbuf, self._vbuf, f["force"],
-                   f["vsig"], f["mdot"], f["acc"], f["closure"])
+                   f["eta_sfs"], f[mass], f["fce"], self.params._replace(dt=float(dt)),
+                   self._fbuf, self._vbuf, f["force"], f["vsig"], f["mdot"], f["acc"],
+                   f["closure"])
         self.add_time("forces", time.perf_counter() - t0)
         self.pair_count = nl.entries
 

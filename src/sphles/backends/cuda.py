@@ -41,7 +41,7 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               particle_volume, row3, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
 from ..physics.flux import FRAME_EULERIAN
-from ..scheme import (FIELD, FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
+from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
                       fields_with_role)
 from .base import Backend, NeighbourRadiusError
 
@@ -249,8 +249,8 @@ def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_c
                 if j != i:
                     _, _, _, r2 = separation(x, i, j, box)
                     acc = density_pair(acc, prm.kid, r2, h)
-        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb * ngb_factor[i],
-                                           prm.h_tol * ngb_factor[i])
+        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb, prm.h_tol,
+                                           ngb_factor[i])
         if status != H_ITERATE:
             break
     H[i] = h
@@ -325,8 +325,8 @@ def _k_eddy_viscosity_check(eta_sfs, bad_index):
             cuda.atomic.min(bad_index, 0, i)
 
 
-def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank, start,
-              box, g, prm, force, vsig, mdot, acc, closure):
+def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
+              start, box, g, prm, force, vsig, mdot, acc, closure):
     x = raw(x); vol = raw(vol); H = raw(H); rho = raw(rho); v = raw(v); B = raw(B)
     grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
     fce = raw(fce)
@@ -334,8 +334,8 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
-    Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref, prm.p_ref,
-                    prm.c_s)
+    Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
+                    prm.p_ref, prm.c_s)
     idi = ids[i]
     hi = H[i]
     fm = 0.0
@@ -465,7 +465,8 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
 def _prm_type():
     from ..scheme import SchemeParams
     sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
-                          s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0, p_ref=1.0, c_s=1.0, eta=1.0,
+                          s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0,
+                          p_ref=1.0, c_s=1.0, eta=1.0,
                           visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
                           filter_width=1.0, sfs_constant=1.0, dt=1.0)
     return numba.typeof(sample)
@@ -497,16 +498,16 @@ KERNELS = {
     "gather2_r": (_k_gather2, ("r2", "i1", "r2")),
     "copy2_r": (_k_copy2, ("r2", "r2")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
-    "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid", "f",
-                             "prm")),
+    "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid",
+                             "f", "prm")),
     "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1")),
     "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
                                  "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1")),
     "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1")),
     "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
-                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1", "r1",
-                           "r2", "r1")),
+                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1",
+                           "r1", "r2", "r1")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
@@ -567,9 +568,9 @@ class CUDABackend(Backend):
                 continue
             dt = np.int64 if fd.kind == "int" else dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
-        # eta_SFS is never written without a model, ngb_factor not before the first gradient
-        # pass; every other field is written before it is read.
-        self.upload({"eta_sfs": np.zeros(n), "ngb_factor": np.full(n, FIELD["ngb_factor"].initial)})
+        # fields that may be read before they are written start from their declared value
+        self.upload({fd.name: np.full(fd.shape(n), fd.initial) for fd in FIELDS
+                     if fd.initial is not None and fd.name in self.f})
         self.cell_flat = cuda.device_array(n, np.int32)
         self.key = cuda.device_array(n, np.int32)
         self.perm = cuda.device_array(n, np.int32)
@@ -757,7 +758,8 @@ class CUDABackend(Backend):
         for _ in range(8):
             self._flag.copy_to_device(np.zeros(1, np.int64))
             self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
-                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap, self.params)
+                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap,
+                        self.params)
             bad = int(self._flag.copy_to_host()[0])
             if bad == 0:
                 return 0

@@ -131,7 +131,7 @@ def pair_flux(dx, dy, dz, r, kid,
 
     dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
                                   vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
-                                  c_s, Ax, Ay, Az, rhoa, rhob, ma, mb, dt)
+                                  c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, dt)
     return dm, Fx, Fy, Fz, Ax, Ay, Az
 
 
@@ -156,13 +156,15 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 
 @physics
 def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz, eta,
-                 visc_mode, visc_limit, c_s, Ax, Ay, Az, rhoa, rhob, ma, mb, dt):
+                 visc_mode, visc_limit, c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb,
+                 dt):
     """Add the viscous + SFS face force +tau . A (paper eq. 4.2) to (dm, F)."""
     eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
     if eta_f > 0.0:
         if visc_limit == VISC_GIZMO:
             vx, vy, vz = gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, eta_f,
-                                                  Ax, Ay, Az, rhoa, rhob, ma, mb, c_s, dt)
+                                                  Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob,
+                                                  ma, mb, c_s, dt)
         else:
             rinv = 1.0 / r
             vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,

@@ -87,16 +87,19 @@ def density_pair(acc, kid, r2, h):
 
 
 @physics
-def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol):
-    """One iteration of the H solve (4 pi/3) H^3 n = N_ngb: (H_next, lo, hi, status).
+def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
+    """One iteration of the H solve (4 pi/3) H^3 n = factor N_ngb: (H_next, lo, hi, status);
+    factor is the particle's ngb_factor (the tolerance scales with it).
 
-    status H_CONVERGED: |N_eff - N_ngb| <= tol at h (H_next = h); H_CAPPED: the solution lies
-    beyond the search radius h_cap (the neighbours must be searched further); H_ITERATE:
+    status H_CONVERGED: |N_eff - factor N_ngb| <= factor tol at h (H_next = h); H_CAPPED:
+    the solution lies beyond the search radius h_cap (the neighbours must be searched
+    further); H_ITERATE:
     evaluate again at H_next (a safeguarded Newton step, capped at h_cap).
     """
     nd, dn = acc
+    n_ngb = n_ngb * factor
     err = effective_neighbour_number(h, nd) - n_ngb
-    if abs(err) <= tol:
+    if abs(err) <= tol * factor:
         return h, lo, hi, H_CONVERGED
     hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi)
     if hn > h_cap:

@@ -176,10 +176,11 @@ def gizmo_limit_component(F, hll, F_dir, p_tot):
 
 
 @physics
-def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay, Az,
-                             rho_i, rho_j, m_i, m_j, c_s, dt):
-    """Viscous momentum change rate of i from the face with j as GIZMO builds it (Hopkins
-    2016, MNRAS 466, 3387; GIZMO's Navier-Stokes viscosity, docs/method.md section 5).
+def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay, Az, Aabs,
+                             nx, ny, nz, rho_i, rho_j, m_i, m_j, c_s, dt):
+    """Viscous momentum change rate of i from the face with j (face A_ij = |A| n) as GIZMO
+    builds it (Hopkins 2016, MNRAS 466, 3387; GIZMO's Navier-Stokes viscosity,
+    docs/method.md section 5).
 
     F = tau(G) . A_ij with the mean face gradient G = (J_i + J_j)/2, then per component
     :func:`gizmo_limit_component` with the HLL-type term 2 k rho_f v_hll |A| u
@@ -194,10 +195,6 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay
     out: sphles has no energy equation, and the cap would break Galilean invariance.
     """
     Fx, Fy, Fz = stress_dot_area(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
-    Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
-    nx = Ax / Aabs
-    ny = Ay / Aabs
-    nz = Az / Aabs
     ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz)
     rho_f = 0.5 * (rho_i + rho_j)
     v_hll = 0.5 * abs(dvx * dx + dvy * dy + dvz * dz) / r + c_s

@@ -40,7 +40,7 @@ def snap_dict(x, v, m, rho=None, H=None, box=L):
 
 
 def wendland_c4(r, H):
-    """Independent transcription of METHOD.md section 1 for the hand computations."""
+    """Independent transcription of docs/method.md section 1 for the hand computations."""
     q = r / H
     if q >= 1.0:
         return 0.0

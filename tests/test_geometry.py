@@ -24,7 +24,7 @@ def test_smoothing_length_hits_n_ngb_on_jittered_lattice(cfg_factory):
 
 
 def test_smoothing_length_on_32_cubed_lattice(cfg_factory):
-    """METHOD.md section 1: H = 3.126 dx on a 32^3 lattice with N_ngb = 128 (Wendland C4).
+    """docs/method.md section 1: H = 3.126 dx on a 32^3 lattice with N_ngb = 128 (Wendland C4).
 
     3.1263 dx is the continuum value (3 N_ngb / 4 pi)^(1/3); the exact root on the lattice is
     3.1244 dx (the lattice sum of W exceeds 1/dx^3 by 0.18 %).  The solver's tolerance

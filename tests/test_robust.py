@@ -29,7 +29,7 @@ BAD_OVERRIDES = [
     "scheme.n_ngb=10", "scheme.n_ngb=5000", "scheme.kernel=\"gauss\"", "scheme.courant=0",
     "scheme.courant=1.5", "scheme.slope_limiter_tolerance=3", "scheme.riemann=\"roe\"",
     "sfs.model=\"dynamic\"", "sfs.filter_width=-1", "run.t_end=0", "run.t_end=-2",
-    "run.backend=\"fpga\"", "run.precision=\"float16\"", "run.snapshot_times=[30.0]",
+    "run.backend=\"fpga\"", "run.precision=\"float16\"",
     "run.snapshot_times=[-1.0]", "run.snapshot_times=5", "run.density_band=[2.0, 1.0]",
     "case.velocity_offset=[1.0]", "run.threads=-1", "case.name=\"vortex\"",
     "case.name=\"snapshot\"", "scheme.viscous_limiter=1", "run.series_interval=0",
@@ -49,6 +49,19 @@ def test_bad_input_is_a_clean_one_line_error(override, tmp_path, capsys):
     if "." in key:
         assert key.split(".")[-1] in lines[0] or key.split(".")[0] in lines[0]
     assert not out.exists()
+
+
+def test_snapshot_times_beyond_t_end_are_dropped_with_a_warning(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, so, se = _cli(["run", "--set", "run.snapshot_times=[0.0, 0.02, 6.0, 14.0]", "--set",
+                       "run.t_end=0.03", "-o", str(out)] + SMALL[2:], capsys)
+    assert rc == 0
+    warn = [ln for ln in se.splitlines() if "warning" in ln]
+    assert len(warn) == 1 and "6, 14" in warn[0] and "t_end = 0.03" in warn[0], se
+    from sphles.config import load_config
+    assert load_config(out / "config.toml").run.snapshot_times == [0.0, 0.02]
+    # 0 and 0.02 requested, plus the final one
+    assert len(list(out.glob("snapshot_*.h5"))) == 3
 
 
 def test_malformed_files(tmp_path, capsys):

@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
+from .diagnostics.analyze import read_analysis  # noqa: E402
+
 DPI = 100
 SLICE_FIGSIZE = (5.6, 4.6)
 SLICE_SIZE_PX = (560, 460)            # (width, height)
@@ -31,6 +33,7 @@ SLICE_STYLE = {
                  "title": "scaled eddy viscosity"},
     "speed": {"cmap": "jet", "label": r"$|\mathbf{v}|$", "vmin": 0.0,
               "title": "velocity magnitude"},
+    "density": {"cmap": "RdBu_r", "label": r"$\rho$", "title": "density"},
     "tracer_id": {"cmap": "turbo", "label": "particle ID", "full": True,
                   "title": "tracer: particle ID"},
     "tracer_x0": {"cmap": "twilight", "label": r"initial $x$", "full": True,
@@ -223,10 +226,21 @@ def _label(base, entry, t):
     return base if abs(ts - t) <= 1e-6 * max(1.0, abs(t)) else f"{base} (t = {ts:g})"
 
 
+def draw_snapshot_slices(result, outdir):
+    """``<field>_<tag>.png`` of each slice in an analysed snapshot
+    (``diagnostics.analyze.SnapshotResult``); the paths are appended to ``result.files``."""
+    for name, img in result.slices.items():
+        png = Path(outdir) / f"{name}_{result.tag}.png"
+        plot_slice(img, result.extent, png, name,
+                   title=f"{field_title(name)},  t = {result.time:g},  {result.plane}",
+                   kernel_radius=result.kernel_radius, axes_labels=result.axes_labels)
+        result.files.append(png)
+    return result.files
+
+
 def plot_run_spectra(run_dirs, path, t, labels=None):
     """E(k)/(e_v L_c) at time t (closest analysed snapshot) of several runs; returns the
     path, or None if no run has an analysed spectrum."""
-    from .diagnostics.analyze import read_analysis
     curves = []
     for i, rd in enumerate(run_dirs):
         e = _closest(read_analysis(rd), t)
@@ -245,7 +259,6 @@ def plot_run_spectra(run_dirs, path, t, labels=None):
 def plot_run_slices(run_dirs, path, field, t, labels=None):
     """The slice ``field`` at time t of several runs side by side with one colour bar;
     returns the path, or None if no run has that slice."""
-    from .diagnostics.analyze import read_analysis
     panels, axes = [], ("y", "z")
     for i, rd in enumerate(run_dirs):
         e = _closest(read_analysis(rd), t)

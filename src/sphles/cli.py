@@ -86,6 +86,9 @@ def _cmd_analyze(args):
         res = analyze_run(rd, opts)
     except FileNotFoundError as e:
         raise ConfigError(str(e)) from None
+    from .analysis_plots import draw_snapshot_slices
+    for r in res:
+        draw_snapshot_slices(r, rd / "analysis")
     total = sum(r.seconds for r in res)
     print(f"analyze: {len(res)} snapshots in {total:.1f} s; output {rd / 'analysis'}")
     return 0

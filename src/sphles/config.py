@@ -12,6 +12,7 @@ is generated from it.
 from __future__ import annotations
 
 import math
+import sys
 import tomllib
 from dataclasses import dataclass, field, fields, make_dataclass
 from pathlib import Path
@@ -150,7 +151,8 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "output_dir": Option(str, "runs/taylor_green", "directory for series, snapshots, "
                              "config"),
         "snapshot_times": Option(list, [], "times at which HDF5 snapshots are written (one is "
-                                 "always written at the end)", check=_snapshot_list),
+                                 "always written at the end; times beyond t_end are dropped "
+                                 "with a warning)", check=_snapshot_list),
         "backend": Option(str, "cpu", "compute backend: cpu (numba threads) or cuda (one NVIDIA "
                           "GPU through numba-cuda; pip install -e .[cuda]; under "
                           "NUMBA_ENABLE_CUDASIM=1 the CUDA simulator runs it on the CPU)",
@@ -286,9 +288,16 @@ def _cross_checks(cfg: Config):
         raise ConfigError("case.file = '': case.name = \"snapshot\" needs the path of an HDF5 "
                           "snapshot")
     for t in cfg.run.snapshot_times:
-        if not 0.0 <= t <= cfg.run.t_end:
+        if t < 0.0:
             raise ConfigError(f"run.snapshot_times = {cfg.run.snapshot_times!r}: every time "
-                              f"must lie in [0, run.t_end = {cfg.run.t_end:g}]")
+                              f"must be >= 0")
+    late = [t for t in cfg.run.snapshot_times if t > cfg.run.t_end]
+    if late:
+        # Shortening a run (--set run.t_end=...) is the most common override: the example
+        # files' later output times are dropped, not an error.
+        cfg.run.snapshot_times = [t for t in cfg.run.snapshot_times if t <= cfg.run.t_end]
+        print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
+              f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
     from .sfs import load_plugin, model_names
     if cfg.sfs.plugin:
         try:

@@ -10,9 +10,11 @@ two snapshots would share a tag) it writes into ``RUN_DIR/analysis/``:
   (N, 6: xx xy xz yy yz zz), ImplicitSFSNorm, RIndex (ID order, as the snapshot),
   ``spectrum/k``, ``spectrum/E`` and ``slices/<field>`` (the slice images, with attributes
   extent and axes);
-- slice images ``<field>_tXX.png`` of R, eta_star (when the run has an SFS model and
-  eta > 0), speed, tracer_id and tracer_<axis>0 (initial position along the second in-plane
-  axis; z for the plane x = pi), each with a colour bar;
+- the slices of R, eta_star (when the run has an SFS model and eta > 0), speed, density,
+  tracer_id and tracer_<axis>0 (initial position along the second in-plane axis; z for the
+  plane x = pi), returned in each :class:`SnapshotResult` for drawing
+  (``sphles.analysis_plots.draw_snapshot_slices`` writes ``<field>_tXX.png``: this module
+  computes, the plotting module draws);
 
 and ``RUN_DIR/snapshot_NNNN.xmf`` and ``RUN_DIR/snapshots.xmf`` for ParaView (``io/xdmf.py``).
 """
@@ -61,6 +63,11 @@ class SnapshotResult:
     notes: list = field(default_factory=list)
     seconds: float = 0.0
     timings: dict = field(default_factory=dict)
+    slices: dict = field(default_factory=dict)      # field name -> image (pixels^2)
+    extent: tuple = ()                              # (u0, u1, w0, w1) of the images
+    axes_labels: tuple = ("y", "z")
+    plane: str = ""                                 # e.g. "x = 3.142"
+    kernel_radius: float = float("nan")             # mean H, drawn as a circle
 
 
 def list_snapshots(run_dir):
@@ -148,9 +155,8 @@ def _initial_state(run_dir, snaps, cfg):
 
 def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_active=False):
     """Diagnostics of one snapshot; returns (SnapshotResult, attributes and datasets for
-    its analysis.h5 group).  eta* is drawn when eta > 0 and the run has an SFS model
-    (``sfs_active``) or a non-zero EddyViscosity."""
-    from ..analysis_plots import field_title, plot_slice
+    its analysis.h5 group).  The eta* slice is made when eta > 0 and the run has an SFS
+    model (``sfs_active``) or a non-zero EddyViscosity."""
     t0 = time.perf_counter()
     timings = {}
     snap = read_snapshot(path)
@@ -205,19 +211,16 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
                 sfs_active or np.any(snap["EddyViscosity"] > 0)):
             slices["eta_star"] = np.asarray(snap["EddyViscosity"], float)[idx] / eta
         slices["speed"] = np.sqrt(np.einsum("ij,ij->i", v, v))[idx]
+        slices["density"] = rho[idx]
         slices["tracer_id"] = ids[idx].astype(np.float64)
         if x0ids is not None:
             x0 = initial_positions(ids, *x0ids)
             slices[f"tracer_{AXES[w]}0"] = x0[:, w][idx]
         labels = (AXES[u], AXES[w])
-        where = f"{AXES[a]} = {pos:.4g}"
         for name, img in slices.items():
-            png = outdir / f"{name}_{tag}.png"
-            plot_slice(img, extent, png, name,
-                       title=f"{field_title(name)},  t = {t_snap:g},  {where}",
-                       kernel_radius=H_mean, axes_labels=labels)
-            res.files.append(png)
             data[f"slices/{name}"] = img
+        res.slices, res.extent, res.axes_labels = slices, tuple(extent), labels
+        res.plane, res.kernel_radius = f"{AXES[a]} = {pos:.4g}", H_mean
         attrs["slice_extent"] = np.asarray(extent, dtype=np.float64)
         attrs["slice_axes"] = "".join(labels)
         timings["slices"] = time.perf_counter() - t1

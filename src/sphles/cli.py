@@ -1,4 +1,4 @@
-"""Command line: ``sphles run | analyze | plot | bench``."""
+"""Command line: ``sphles run | analyze | plot | study | report | bench``."""
 from __future__ import annotations
 
 import argparse
@@ -94,6 +94,20 @@ def _cmd_analyze(args):
     return 0
 
 
+def _cmd_study(args):
+    from .study import main_study
+    return main_study(args)
+
+
+def _cmd_report(args):
+    from .report import write_report
+    rd = Path(args.study_dir)
+    if not rd.is_dir():
+        raise ConfigError(f"{rd}: not a directory")
+    print(f"report: {write_report(rd, Path(args.output) if args.output else None)}")
+    return 0
+
+
 def _cmd_bench(args):
     from .bench import main as bench_main
     return bench_main(args)
@@ -151,6 +165,29 @@ def build_parser():
     pl.add_argument("--out-dir", help="directory of the spectrum and slice figures "
                     "(default: that of --output)")
     pl.set_defaults(func=_cmd_plot)
+    st = sub.add_parser("study", help="run a study: several runs from one base configuration "
+                        "(resumable), then write its report")
+    st.add_argument("study", help="study TOML file (e.g. examples/studies/paper_small.toml)")
+    st.add_argument("--output", "-o", help="study directory (default runs/studies/<name>)")
+    st.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                    help="override for every run, after the study's own (repeatable)")
+    st.add_argument("--jobs", "-j", type=int, default=1,
+                    help="runs at a time, each with cores/jobs threads (default 1)")
+    st.add_argument("--force", action="store_true",
+                    help="redo every run, even finished ones")
+    st.add_argument("--redo", nargs="+", metavar="NAME", help="redo these runs")
+    st.add_argument("--dry-run", action="store_true",
+                    help="print what would be done and exit")
+    st.add_argument("--progress-interval", type=float, default=30.0,
+                    help="seconds between study progress lines (default 30)")
+    st.add_argument("--no-report", action="store_true",
+                    help="do not write DIR/report/ at the end")
+    st.set_defaults(func=_cmd_study)
+    rp = sub.add_parser("report", help="an HTML report of a study directory "
+                        "(DIR/report/index.html with its figures)")
+    rp.add_argument("study_dir")
+    rp.add_argument("--output", "-o", help="report directory (default STUDY_DIR/report)")
+    rp.set_defaults(func=_cmd_report)
     b = sub.add_parser("bench", help="time full steps of the Taylor-Green vortex")
     b.add_argument("--n", type=int, nargs="+", default=[32])
     b.add_argument("--n-ngb", type=float, default=128.0)

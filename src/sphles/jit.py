@@ -16,13 +16,21 @@ from pathlib import Path
 import numba
 
 
+#: Host-only modules (command line, orchestration, figures): no compiled function reaches
+#: them, so editing them keeps the compiled cache.
+HOST_ONLY = {"cli.py", "study.py", "report.py", "runner.py", "plots.py", "analysis_plots.py",
+             "reference.py", "diagnostics/analyze.py", "io/yt_dataset.py"}
+
+
 def _source_hash():
-    """Hash of every source file of the package: numba's on-disk cache only checks the
-    file of the cached function itself, so a change in a physics function would otherwise
-    leave stale machine code in the loops that call it."""
+    """Hash of the package's source files (but ``HOST_ONLY``): numba's on-disk cache only
+    checks the file of the cached function itself, so a change in a physics function would
+    otherwise leave stale machine code in the loops that call it."""
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
     for p in sorted(root.rglob("*.py")):
+        if p.relative_to(root).as_posix() in HOST_ONLY:
+            continue
         h.update(p.relative_to(root).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]

@@ -110,9 +110,10 @@ def _format_label(label, config):
             "n_ngb": config.get("scheme", {}).get("n_ngb", "?"),
             "f": config.get("sfs", {}).get("filter_width", "?")}
     try:
-        return string.Formatter().vformat(label, (), vals)
+        label = string.Formatter().vformat(label, (), vals)
     except (KeyError, IndexError, ValueError):
-        return label
+        pass
+    return label.replace("^3", "³")
 
 
 def load_runs(study_dir):

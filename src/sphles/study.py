@@ -50,7 +50,7 @@ STUDY_FILE = "study.json"
 LOG = "run.log"
 #: Keys whose difference does not make an existing run directory a different run.
 IGNORED_KEYS = {("run", "output_dir"), ("run", "threads"), ("run", "progress_interval"),
-                ("run", "checkpoint_interval")}
+                ("run", "checkpoint_interval"), ("run", "max_steps")}
 #: Figure names a run may be tagged with (``sphles report`` draws these).
 FIGURES = ("4", "5", "6", "7a", "7b", "8a", "8b", "8c", "8d", "8e")
 
@@ -225,10 +225,11 @@ class StudyRunner:
     """Plans, runs and records a study (see the module docstring)."""
 
     def __init__(self, study: Study, out: Path, jobs=1, force=False, redo=(),
-                 progress_interval=30.0, stream=sys.stdout, cli_overrides=()):
+                 progress_interval=30.0, stream=None, cli_overrides=()):
         self.study, self.out, self.jobs = study, Path(out), max(1, int(jobs))
         self.force, self.redo = force, set(redo)
-        self.progress_interval, self.stream = progress_interval, stream
+        self.progress_interval = progress_interval
+        self.stream = sys.stdout if stream is None else stream
         self.cli_overrides = list(cli_overrides)
         unknown = self.redo - {r.name for r in study.runs}
         if unknown:
@@ -311,7 +312,8 @@ class StudyRunner:
             times = "[" + ", ".join(repr(float(t)) for t in r.config.run.snapshot_times) + "]"
             cmds.append(("run", py + ["run", "--resume", str(d), "--no-plot", "--set",
                                       f"run.t_end={r.config.run.t_end!r}", "--set",
-                                      f"run.snapshot_times={times}"]))
+                                      f"run.snapshot_times={times}", "--set",
+                                      f"run.max_steps={r.config.run.max_steps}"]))
         if self.study.analyze:
             cmds.append(("analyze", py + ["analyze", str(d)]))
         return cmds

@@ -151,8 +151,9 @@ def plot_slice_panels(panels, path, field, vmin=None, vmax=None, cmap=None,
 def plot_spectra(curves, path, title="", guide=True, L_c=1.0):
     """E(k) / (e_v L_c) of several runs on log axes, ``SPECTRUM_SIZE_PX`` pixels.
 
-    ``curves``: list of dicts with keys k, E, e_v, label and optionally k_kern (marked by a
-    dotted vertical line in the curve's colour) and k_nyquist.  The shell k = 0 (mean flow)
+    ``curves``: list of dicts with keys k, E, e_v, label and optionally color, ls, k_kern
+    (marked by a dotted vertical line in the curve's colour) and k_nyquist.  The y range
+    spans at most 8 decades below the maximum.  The shell k = 0 (mean flow)
     is not drawn.  A k^(-5/3) guide is drawn through the first curve at k = 3.
     """
     fig, ax = plt.subplots(figsize=SPECTRUM_FIGSIZE)
@@ -163,7 +164,8 @@ def plot_spectra(curves, path, title="", guide=True, L_c=1.0):
         k, E = np.asarray(c["k"]), np.asarray(c["E"])
         sel = (k > 0) & (E > 0)
         y = E[sel] / (c["e_v"] * L_c)
-        (ln,) = ax.loglog(k[sel], y, lw=1.4, label=c.get("label", ""))
+        (ln,) = ax.loglog(k[sel], y, lw=1.4, label=c.get("label", ""),
+                          color=c.get("color"), ls=c.get("ls", "-"))
         if y.size:
             kmax = max(kmax, float(k[sel].max()))
             ymin = min(ymin, float(y.min()))
@@ -186,7 +188,7 @@ def plot_spectra(curves, path, title="", guide=True, L_c=1.0):
             ax.loglog(kg, 2.0 * y0 * (kg / k0) ** (-5.0 / 3.0), "k--", lw=1.0,
                       label=r"$k^{-5/3}$")
     if np.isfinite(ymin) and ymax > 0:
-        ax.set_ylim(max(ymin * 0.5, ymax * 1e-12), ymax * 3.0)
+        ax.set_ylim(max(ymin * 0.5, ymax * 1e-8), ymax * 3.0)
     ax.set_xlabel(r"$k$")
     ax.set_ylabel(r"$E(k)\,/\,(e_v L_c)$")
     ax.set_title(title, fontsize=10)

@@ -216,15 +216,17 @@ def plot_ev_groups(groups, path, titles):
 
 def plot_spectra_at(runs, labels, path, t, title):
     curves = []
-    for r, lab in zip(runs, labels):
+    for k, (r, lab) in enumerate(zip(runs, labels)):
         e = _closest(r.analysis, t)
         if e is None or e["spectrum"] is None:
             continue
         a = e["attrs"]
         ts = float(a["Time"])
         lab = lab if abs(ts - t) < 1e-6 * max(1, t) else f"{lab} (t = {ts:g})"
+        st = _style(r, k)
         curves.append({"k": e["spectrum"][0], "E": e["spectrum"][1], "e_v": float(a["e_v"]),
-                       "k_kern": float(a["k_kern"]), "label": lab})
+                       "k_kern": float(a["k_kern"]), "label": lab, "color": st["color"],
+                       "ls": st["ls"]})
     if not curves:
         return None
     return plot_spectra(curves, path, title=title)

@@ -7,9 +7,11 @@ from sphles.config import ConfigError, load_config, parse_value, schema_markdown
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("path", sorted(str(p) for p in (ROOT / "examples").rglob("*.toml")))
+@pytest.mark.parametrize("path", sorted(str(p) for p in (ROOT / "examples").rglob("*.toml")
+                                         if p.parent.name != "studies"))
 def test_examples_are_valid(path):
     load_config(path)
+    # (the study files are checked in tests/test_study.py)
 
 
 def test_paper_example_holds_the_paper_values():

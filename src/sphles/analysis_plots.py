@@ -106,13 +106,26 @@ def _extend(image, lo, hi):
             (True, True): "both"}[(below, above)]
 
 
+def _offset_in_label(fig, cbar, label):
+    """Move matplotlib's colour-bar offset text (e.g. "1e-5+1.0019" for a nearly uniform
+    field), which would land on the title, into the colour-bar label."""
+    fig.canvas.draw()
+    off = cbar.ax.yaxis.get_offset_text()
+    text = off.get_text()
+    if text:
+        off.set_visible(False)
+        cbar.set_label(f"{label}  [ticks: {text}]")
+    return cbar
+
+
 def plot_slice(image, extent, path, field, title="", vmin=None, vmax=None, cmap=None,
                kernel_radius=None, axes_labels=("y", "z")):
     """One slice image with a colour bar, ``SLICE_SIZE_PX`` pixels."""
     fig, ax = plt.subplots(figsize=SLICE_FIGSIZE)
     im, label, ext = _draw(ax, image, extent, field, vmin, vmax, cmap, kernel_radius,
                            axes_labels)
-    fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04, extend=ext)
+    _offset_in_label(fig, fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04,
+                                       extend=ext), label)
     ax.set_title(title, fontsize=10)
     fig.subplots_adjust(left=0.1, right=0.86, bottom=0.11, top=0.92)
     fig.savefig(path, dpi=DPI)
@@ -140,7 +153,8 @@ def plot_slice_panels(panels, path, field, vmin=None, vmax=None, cmap=None,
     fig.subplots_adjust(left=0.6 / width, right=(PANEL_W * n - 0.1) / width, bottom=0.13,
                         top=0.86, wspace=0.35)
     cax = fig.add_axes([(PANEL_W * n + 0.1) / width, 0.15, 0.15 / width, 0.68])
-    fig.colorbar(im, cax=cax, label=label, extend=_extend(allv, lo, hi))
+    _offset_in_label(fig, fig.colorbar(im, cax=cax, label=label, extend=_extend(allv, lo, hi)),
+                     label)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
     fig.savefig(path, dpi=DPI)

@@ -302,7 +302,7 @@ def runs_table(runs):
                   f"{r.get('scheme', 'riemann', 'hllc')} / "
                   f"{r.get('scheme', 'slope_limiter_tolerance', 1)}")
         rate = steps * n ** 3 / wall if wall > 0 and steps else math.nan
-        rows.append([r.name, r.label, f"{n}^3", sfs, scheme,
+        rows.append([r.name, r.label, f"{n}³", sfs, scheme,
                      f"{float(r.get('scheme', 'n_ngb', 0)):g}", r.status, str(steps),
                      _hms(wall), _hms(float(r.record.get("wall_analyze", 0.0))),
                      "–" if not math.isfinite(rate) else f"{rate / 1e6:.3f} M"])
@@ -327,7 +327,7 @@ figure { margin: 1em 0; } figure img { max-width: 100%; height: auto;
 figcaption { font-size: 0.9em; color: #444; }
 table { border-collapse: collapse; font-size: 0.85em; margin: 0.8em 0; }
 th, td { border: 1px solid #ccc; padding: 3px 7px; text-align: right; }
-th:first-child, td:first-child, td:nth-child(2) { text-align: left; }
+th:first-child, td:first-child, td:nth-child(2), th:nth-child(2) { text-align: left; }
 .note { color: #844; } code { background: #f4f4f4; padding: 0 3px; }
 """
 

@@ -12,10 +12,11 @@ import numpy as np
 from sphles import Simulation, load_config
 
 
-def decay_rate_error(n, limiter, nu=0.05, T=1.0):
+def decay_rate_error(n, limiter, nu=0.05, T=1.0, extra=()):
     cfg = load_config(None, ["case.name=\"taylor_green_2d\"", f"case.n={n}", "case.layers=8",
                              "case.velocity=0.2", "fluid.c_s=2.0", "fluid.p_ref=1.0",
-                             f"fluid.eta={nu}", f"scheme.viscous_limiter=\"{limiter}\""])
+                             f"fluid.eta={nu}", f"scheme.viscous_limiter=\"{limiter}\""]
+                      + list(extra))
     sim = Simulation(cfg)
     V = float(np.prod(sim.box))
     ts, es = [], []

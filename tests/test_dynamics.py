@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from sphles import Simulation
 from sphles.cases import make_initial_state
@@ -47,11 +48,12 @@ def test_pair_forces_sum_to_zero(cfg_factory):
     assert np.max(np.abs(total)) < 1e-13 * np.abs(sim.force).sum()
 
 
-def test_galilean_invariance_lagrangian(cfg_factory):
+@pytest.mark.parametrize("upwind", ["1.0", "0.3"])
+def test_galilean_invariance_lagrangian(cfg_factory, upwind):
     """A uniform velocity added to the TGV leaves the comoving flow unchanged (to
-    round-off, amplified only mildly over a few steps)."""
+    round-off, amplified only mildly over a few steps), also with a scaled upwind term."""
     U = np.array([0.7, -0.45, 0.3])
-    base = cfg_factory("case.n=12", "fluid.eta=0.001")
+    base = cfg_factory("case.n=12", "fluid.eta=0.001", f"scheme.upwind_scale={upwind}")
     boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
     a, b = Simulation(base), Simulation(boosted)
     for _ in range(8):

@@ -3,7 +3,7 @@ import math
 import numpy as np
 
 from sphles.physics.riemann import (hllc_star, interface_pressure, kt_momentum_flux,
-                                    pressure_cap)
+                                    pressure_cap, scaled_jump_velocities)
 
 
 def test_hllc_equal_states():
@@ -64,3 +64,23 @@ def test_interface_pressure_respects_the_gizmo_cap():
     # a failed first-order retry ends at the velocity-free estimate
     assert interface_pressure(rho, 1.0, p, rho, -1.0, p, rho, 1.0, -50.0, rho, -1.0, 2.0, c,
                               cap) == max(0.0, (-50.0 + 2.0) / 2)
+
+
+def test_scaled_jump_scales_the_upwind_term_of_p_star():
+    """Thornber et al. (2008) scaling: z = 1 is the identity (bit for bit), z keeps the
+    mean velocity and scales the jump, and the HLLC p* of a weak collision carries
+    z rho c u (the O(c) upwind term) up to HLLC's second-order error."""
+    assert scaled_jump_velocities(0.3, -0.7, 1.0) == (0.3, -0.7)
+    for z in (0.0, 0.1, 0.5):
+        a, b = scaled_jump_velocities(0.3, -0.7, z)
+        assert abs(0.5 * (a + b) - (-0.2)) < 1e-15
+        assert abs((a - b) - z * 1.0) < 1e-15
+    rho, p, c, u = 1.0, 6.25, 5.0, 1e-3
+    for z in (0.0, 0.25, 1.0):
+        vl, vr = scaled_jump_velocities(u, -u, z)
+        ps, _ = hllc_star(rho, vl, p, rho, vr, p, c)
+        assert abs((ps - p) - z * rho * c * u) <= 3.0 * rho * u * u
+    # z = 0: no velocity jump left, p* is the mean of equal-density states
+    vl, vr = scaled_jump_velocities(0.02, -0.01, 0.0)
+    ps, _ = hllc_star(1.0, vl, 6.0, 1.0, vr, 6.5, c)
+    assert abs(ps - 6.25) < 1e-12

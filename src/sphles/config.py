@@ -129,6 +129,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                   "configurations mean energy/none",
                                   choices=("gizmo", "energy", "none"),
                                   legacy={True: "energy", False: "none"}),
+        "upwind_scale": Option(float, 1.0, "z in [0, 1]: scales the face-frame velocity jump "
+                               "of the Lagrangian Riemann problem, i.e. the O(rho c_s) upwind "
+                               "dissipation of p* (Thornber et al. 2008; docs/method.md "
+                               "section 4); 1 = HLLC as in GIZMO and the paper",
+                               lo=0.0, hi=1.0),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,
@@ -298,6 +303,10 @@ def _cross_checks(cfg: Config):
         cfg.run.snapshot_times = [t for t in cfg.run.snapshot_times if t <= cfg.run.t_end]
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
+    if cfg.scheme.upwind_scale != 1.0 and cfg.scheme.frame != "lagrangian":
+        raise ConfigError(f"scheme.upwind_scale = {cfg.scheme.upwind_scale:g}: only the "
+                          "Lagrangian frame's Riemann problem has it (scheme.frame = "
+                          f"{cfg.scheme.frame!r})")
     from .sfs import load_plugin, model_names
     if cfg.sfs.plugin:
         try:

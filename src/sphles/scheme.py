@@ -145,6 +145,7 @@ class SchemeParams(NamedTuple):
     courant: float           # Courant factor C
     filter_width: float      # SFS filter width f (Delta = 2 f H)
     sfs_constant: float      # SFS model constant
+    upwind_scale: float = 1.0  # z of riemann.scaled_jump_velocities (1: HLLC as GIZMO)
     dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
@@ -164,7 +165,8 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         visc_mode=VISCOSITY_AVERAGES[sc.viscosity_average],
         visc_limit=VISCOUS_LIMITERS[sc.viscous_limiter],
         riemann=RIEMANN_IDS[sc.riemann], frame=FRAME_IDS[sc.frame], courant=float(sc.courant),
-        filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant))
+        filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
+        upwind_scale=float(sc.upwind_scale))
 
 
 def lattice_smoothing_length(box, n, n_ngb):

@@ -42,6 +42,20 @@ def kt_momentum_flux(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
     return (f_L * p_R - f_R * p_L) / Dn, f_L * f_R / Dn
 
 
+@physics
+def scaled_jump_velocities(v_L, v_R, z):
+    """Face states with the velocity jump scaled by z in [0, 1] about its mean (Thornber,
+    Mosedale, Drikakis, Youngs & Williams 2008, J. Comput. Phys. 227, 4873, eq. 8):
+    v_L' = (v_L + v_R)/2 + z (v_L - v_R)/2, v_R' likewise.  The HLLC p* then carries
+    z times the O(rho c) velocity-jump (upwind) term, the leading dissipation at low Mach
+    number (Guillard & Viozat 1999); z = 1 leaves the states unchanged."""
+    if z == 1.0:
+        return v_L, v_R
+    m = 0.5 * (v_L + v_R)
+    h = 0.5 * z * (v_L - v_R)
+    return m + h, m - h
+
+
 #: GIZMO's bound on p*: P_CAP times the larger side's pressure plus approach ram pressure.
 P_CAP = 1.1
 #: Relaxation of the bound for the first-order retry.

@@ -3,7 +3,8 @@ import math
 import numpy as np
 
 from sphles.physics.riemann import (hllc_star, interface_pressure, kt_momentum_flux,
-                                    pressure_cap, scaled_jump_velocities)
+                                    pressure_cap, scaled_jump_velocities,
+                                    upwind_factor, UPWIND_CONSTANT, UPWIND_JUMP)
 
 
 def test_hllc_equal_states():
@@ -84,3 +85,15 @@ def test_scaled_jump_scales_the_upwind_term_of_p_star():
     vl, vr = scaled_jump_velocities(0.02, -0.01, 0.0)
     ps, _ = hllc_star(1.0, vl, 6.0, 1.0, vr, 6.5, c)
     assert abs(ps - 6.25) < 1e-12
+
+
+def test_upwind_jump_switch():
+    """The jump sensor: full upwinding where the face jump is as large as the pair's
+    difference (noise), the floor where the reconstruction explains the pair (smooth)."""
+    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_CONSTANT) == 0.3
+    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_JUMP) == 1.0     # jump = pair diff
+    assert upwind_factor(0.0, 0.0, 0.0, 0.3, UPWIND_JUMP) == 1.0      # no scale: no change
+    assert upwind_factor(0.01, -0.01, 0.2, 0.3, UPWIND_JUMP) == 0.3   # smooth: the floor
+    assert abs(upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP) - 0.5) < 1e-15
+    assert upwind_factor(0.05, -0.05, -0.2, 0.0, UPWIND_JUMP) == upwind_factor(
+        -0.05, 0.05, 0.2, 0.0, UPWIND_JUMP)                            # sign-blind

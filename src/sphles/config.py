@@ -134,6 +134,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                "dissipation of p* (Thornber et al. 2008; docs/method.md "
                                "section 4); 1 = HLLC as in GIZMO and the paper",
                                lo=0.0, hi=1.0),
+        "upwind_switch": Option(str, "none", "local switch of the upwind scale: none "
+                                "(upwind_scale everywhere) or jump (full upwinding where the "
+                                "face's reconstructed velocity jump is as large as the pair's "
+                                "velocity difference, i.e. particle noise; upwind_scale is "
+                                "the floor elsewhere)", choices=("none", "jump")),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,
@@ -303,7 +308,8 @@ def _cross_checks(cfg: Config):
         cfg.run.snapshot_times = [t for t in cfg.run.snapshot_times if t <= cfg.run.t_end]
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
-    if cfg.scheme.upwind_scale != 1.0 and cfg.scheme.frame != "lagrangian":
+    if ((cfg.scheme.upwind_scale != 1.0 or cfg.scheme.upwind_switch != "none")
+            and cfg.scheme.frame != "lagrangian"):
         raise ConfigError(f"scheme.upwind_scale = {cfg.scheme.upwind_scale:g}: only the "
                           "Lagrangian frame's Riemann problem has it (scheme.frame = "
                           f"{cfg.scheme.frame!r})")

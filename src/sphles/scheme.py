@@ -30,6 +30,7 @@ import numpy as np
 from .kernels import kernel_id
 from .physics.flux import FRAME_IDS, RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
+from .physics.riemann import UPWIND_SWITCHES
 from .physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 
 
@@ -146,6 +147,7 @@ class SchemeParams(NamedTuple):
     filter_width: float      # SFS filter width f (Delta = 2 f H)
     sfs_constant: float      # SFS model constant
     upwind_scale: float = 1.0  # z of riemann.scaled_jump_velocities (1: HLLC as GIZMO)
+    upwind_switch: int = 0   # riemann.UPWIND_SWITCHES
     dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
@@ -166,7 +168,8 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         visc_limit=VISCOUS_LIMITERS[sc.viscous_limiter],
         riemann=RIEMANN_IDS[sc.riemann], frame=FRAME_IDS[sc.frame], courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
-        upwind_scale=float(sc.upwind_scale))
+        upwind_scale=float(sc.upwind_scale),
+        upwind_switch=UPWIND_SWITCHES[sc.upwind_switch])
 
 
 def lattice_smoothing_length(box, n, n_ngb):

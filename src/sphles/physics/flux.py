@@ -17,7 +17,7 @@ from ..kernels import kernel_w_dw
 from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
-                      pressure_cap, scaled_jump_velocities)
+                      pressure_cap, scaled_jump_velocities, upwind_factor)
 from .viscosity import (VISC_GIZMO, face_viscosity, gizmo_viscous_face_force,
                         viscous_face_force)
 
@@ -47,7 +47,7 @@ def pair_flux(dx, dy, dz, r, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
               c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
-              upwind_scale):
+              upwind_scale, upwind_switch):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
     receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
 
@@ -57,7 +57,8 @@ def pair_flux(dx, dy, dz, r, kid,
     included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt is the step the rates
     are for (used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
     on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
-    velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`).
+    velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`),
+    as a floor under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).
     """
     Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea = Pa
     Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb = Pb
@@ -110,7 +111,8 @@ def pair_flux(dx, dy, dz, r, kid,
         # components enter p*.
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
-        vL, vR = scaled_jump_velocities(vL, vR, upwind_scale)
+        vL, vR = scaled_jump_velocities(
+            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch))
         pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
         if not (math.isfinite(pstar) and math.isfinite(g)):
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
@@ -124,7 +126,8 @@ def pair_flux(dx, dy, dz, r, kid,
     else:
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
-        vL, vR = scaled_jump_velocities(vL, vR, upwind_scale)
+        vL, vR = scaled_jump_velocities(
+            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch))
         pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                    rhoa, dvn, pa, rhob, -dvn, pb, c_s,
                                    _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,

@@ -48,12 +48,13 @@ def test_pair_forces_sum_to_zero(cfg_factory):
     assert np.max(np.abs(total)) < 1e-13 * np.abs(sim.force).sum()
 
 
-@pytest.mark.parametrize("upwind", ["1.0", "0.3"])
+@pytest.mark.parametrize("upwind", [(), ("scheme.upwind_scale=0.3",),
+                                    ("scheme.upwind_scale=0.3", 'scheme.upwind_switch="jump"')])
 def test_galilean_invariance_lagrangian(cfg_factory, upwind):
     """A uniform velocity added to the TGV leaves the comoving flow unchanged (to
-    round-off, amplified only mildly over a few steps), also with a scaled upwind term."""
+    round-off, amplified only mildly over a few steps), also with the low-Mach options."""
     U = np.array([0.7, -0.45, 0.3])
-    base = cfg_factory("case.n=12", "fluid.eta=0.001", f"scheme.upwind_scale={upwind}")
+    base = cfg_factory("case.n=12", "fluid.eta=0.001", *upwind)
     boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
     a, b = Simulation(base), Simulation(boosted)
     for _ in range(8):
@@ -95,11 +96,11 @@ def test_sound_wave_speed_and_convergence(cfg_factory):
     assert order > 1.5
 
 
-def _tgv2d_rate(cfg_factory, n):
+def _tgv2d_rate(cfg_factory, n, *extra):
     nu = 0.05
     cfg = cfg_factory("case.name=taylor_green_2d", f"case.n={n}", "case.layers=8",
                       "case.velocity=0.2", "fluid.c_s=2.0", "fluid.p_ref=1.0",
-                      f"fluid.eta={nu}")
+                      f"fluid.eta={nu}", *extra)
     ts, es = _run_to(Simulation(cfg), 1.0)
     m = ts > 0.1
     return -np.polyfit(ts[m], np.log(es[m]), 1)[0] / (4 * nu)
@@ -107,13 +108,24 @@ def _tgv2d_rate(cfg_factory, n):
 
 def test_viscous_2d_taylor_green_decay_rate(cfg_factory):
     """e_v of the 2-D TGV decays as exp(-4 nu k^2 t) (k = 1).  Ma = 0.1, nu = 0.05.
-    The numerical part (HLLC dissipation ~ c_s d^3 and the viscous limiter's bias) is
-    22 % at 16 and 3.8 % at 32 particles per 2 pi; we require < 6 % at 32 and that
-    the error falls with resolution."""
+    The numerical part (mostly HLLC's upwind term, docs/results.md) is 13 % at 16 and
+    1.9 % at 32 particles per 2 pi; we require < 6 % at 32 and that the error falls with
+    resolution."""
     r16 = _tgv2d_rate(cfg_factory, 16)
     r32 = _tgv2d_rate(cfg_factory, 32)
     assert abs(r32 - 1.0) < 0.06
     assert abs(r32 - 1.0) < 0.5 * abs(r16 - 1.0)
+
+
+def test_upwind_switch_cuts_the_numerical_dissipation_of_the_2d_decay(cfg_factory):
+    """The low-Mach option (upwind_switch = jump, floor 0.3; docs/results.md): at 16
+    particles per 2 pi the paper configuration decays 13 % too fast, the option within 5 %
+    (measured -3.2 %); the error must shrink by more than half."""
+    paper = _tgv2d_rate(cfg_factory, 16) - 1.0
+    low_mach = _tgv2d_rate(cfg_factory, 16, 'scheme.upwind_switch="jump"',
+                           "scheme.upwind_scale=0.3") - 1.0
+    assert abs(low_mach) < 0.05
+    assert abs(low_mach) < 0.5 * abs(paper)
 
 
 def test_taylor_green_3d_short_run(cfg_factory):

@@ -448,6 +448,8 @@ class StudyRunner:
 
 def main_study(args):
     """``sphles study`` (see build_parser in cli.py)."""
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs {args.jobs}: expected at least 1")
     study = load_study(args.study, args.set or [])
     out = Path(args.output or Path("runs") / "studies" / study.name)
     runner = StudyRunner(study, out, jobs=args.jobs, force=args.force, redo=args.redo or (),

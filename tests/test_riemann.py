@@ -90,10 +90,17 @@ def test_scaled_jump_scales_the_upwind_term_of_p_star():
 def test_upwind_jump_switch():
     """The jump sensor: full upwinding where the face jump is as large as the pair's
     difference (noise), the floor where the reconstruction explains the pair (smooth)."""
-    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_CONSTANT) == 0.3
-    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_JUMP) == 1.0     # jump = pair diff
-    assert upwind_factor(0.0, 0.0, 0.0, 0.3, UPWIND_JUMP) == 1.0      # no scale: no change
-    assert upwind_factor(0.01, -0.01, 0.2, 0.3, UPWIND_JUMP) == 0.3   # smooth: the floor
-    assert abs(upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP) - 0.5) < 1e-15
-    assert upwind_factor(0.05, -0.05, -0.2, 0.0, UPWIND_JUMP) == upwind_factor(
-        -0.05, 0.05, 0.2, 0.0, UPWIND_JUMP)                            # sign-blind
+    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_CONSTANT, 1.0) == 0.3
+    assert upwind_factor(0.1, -0.1, 0.2, 0.3, UPWIND_JUMP, 1.0) == 1.0     # jump = pair diff
+    assert upwind_factor(0.0, 0.0, 0.0, 0.3, UPWIND_JUMP, 1.0) == 1.0      # no scale: no change
+    assert upwind_factor(0.01, -0.01, 0.2, 0.3, UPWIND_JUMP, 1.0) == 0.3   # smooth: the floor
+    assert abs(upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP, 1.0) - 0.5) < 1e-15
+    assert upwind_factor(0.05, -0.05, -0.2, 0.0, UPWIND_JUMP, 1.0) == upwind_factor(
+        -0.05, 0.05, 0.2, 0.0, UPWIND_JUMP, 1.0)                            # sign-blind
+
+
+def test_upwind_jump_switch_threshold():
+    """A threshold below 1 reaches full upwinding at a smaller jump."""
+    assert abs(upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP, 1.0) - 0.5) < 1e-15
+    assert upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP, 0.5) == 1.0
+    assert abs(upwind_factor(0.02, -0.02, 0.2, 0.0, UPWIND_JUMP, 0.5) - 0.4) < 1e-15

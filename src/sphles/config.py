@@ -139,6 +139,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                 "face's reconstructed velocity jump is as large as the pair's "
                                 "velocity difference, i.e. particle noise; upwind_scale is "
                                 "the floor elsewhere)", choices=("none", "jump")),
+        "upwind_threshold": Option(float, 1.0, "jump switch: the ratio theta (face jump / "
+                                   "pair difference) at which the face gets the full upwind "
+                                   "term (z = min(1, max(upwind_scale, theta / threshold)))",
+                                   lo=0.0, lo_open=True, hi=1.0),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,

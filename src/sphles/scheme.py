@@ -148,6 +148,7 @@ class SchemeParams(NamedTuple):
     sfs_constant: float      # SFS model constant
     upwind_scale: float = 1.0  # z of riemann.scaled_jump_velocities (1: HLLC as GIZMO)
     upwind_switch: int = 0   # riemann.UPWIND_SWITCHES
+    upwind_threshold: float = 1.0  # theta at which the jump switch reaches full upwinding
     dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
@@ -169,7 +170,8 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         riemann=RIEMANN_IDS[sc.riemann], frame=FRAME_IDS[sc.frame], courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
         upwind_scale=float(sc.upwind_scale),
-        upwind_switch=UPWIND_SWITCHES[sc.upwind_switch])
+        upwind_switch=UPWIND_SWITCHES[sc.upwind_switch],
+        upwind_threshold=float(sc.upwind_threshold))
 
 
 def lattice_smoothing_length(box, n, n_ngb):

@@ -47,7 +47,7 @@ def pair_flux(dx, dy, dz, r, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
               c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
-              upwind_scale, upwind_switch):
+              upwind_scale, upwind_switch, upwind_threshold):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
     receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
 
@@ -112,7 +112,8 @@ def pair_flux(dx, dy, dz, r, kid,
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         vL, vR = scaled_jump_velocities(
-            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch))
+            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch,
+                                    upwind_threshold))
         pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
         if not (math.isfinite(pstar) and math.isfinite(g)):
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
@@ -127,7 +128,8 @@ def pair_flux(dx, dy, dz, r, kid,
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         vL, vR = scaled_jump_velocities(
-            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch))
+            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch,
+                                    upwind_threshold))
         pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                    rhoa, dvn, pa, rhob, -dvn, pb, c_s,
                                    _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,

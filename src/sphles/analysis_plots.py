@@ -254,30 +254,40 @@ def draw_snapshot_slices(result, outdir):
     return result.files
 
 
-def plot_run_spectra(run_dirs, path, t, labels=None):
+def spectrum_curve(entries, t, label):
+    """The :func:`plot_spectra` curve of the analysed snapshot closest to time t
+    (``entries`` as from ``read_analysis``), or None if it has no spectrum."""
+    e = _closest(entries, t)
+    if e is None or e["spectrum"] is None:
+        return None
+    a = e["attrs"]
+    return {"k": e["spectrum"][0], "E": e["spectrum"][1], "e_v": float(a["e_v"]),
+            "k_kern": float(a["k_kern"]), "label": _label(label, e, t)}
+
+
+def _analyses(run_dirs, analyses):
+    return analyses if analyses is not None else [read_analysis(rd) for rd in run_dirs]
+
+
+def plot_run_spectra(run_dirs, path, t, labels=None, analyses=None):
     """E(k)/(e_v L_c) at time t (closest analysed snapshot) of several runs; returns the
-    path, or None if no run has an analysed spectrum."""
-    curves = []
-    for i, rd in enumerate(run_dirs):
-        e = _closest(read_analysis(rd), t)
-        if e is None or e["spectrum"] is None:
-            continue
-        k, E = e["spectrum"]
-        a = e["attrs"]
-        base = labels[i] if labels else Path(rd).name
-        curves.append({"k": k, "E": E, "e_v": float(a["e_v"]), "k_kern": float(a["k_kern"]),
-                       "label": _label(base, e, t)})
+    path, or None if no run has an analysed spectrum.  ``analyses``: the runs'
+    ``read_analysis`` results if already loaded."""
+    curves = [spectrum_curve(a, t, labels[i] if labels else Path(rd).name)
+              for i, (rd, a) in enumerate(zip(run_dirs, _analyses(run_dirs, analyses)))]
+    curves = [c for c in curves if c is not None]
     if not curves:
         return None
     return plot_spectra(curves, path, title=f"spectrum at t = {t:g}")
 
 
-def plot_run_slices(run_dirs, path, field, t, labels=None):
+def plot_run_slices(run_dirs, path, field, t, labels=None, analyses=None):
     """The slice ``field`` at time t of several runs side by side with one colour bar;
-    returns the path, or None if no run has that slice."""
+    returns the path, or None if no run has that slice.  ``analyses``: the runs'
+    ``read_analysis`` results if already loaded."""
     panels, axes = [], ("y", "z")
-    for i, rd in enumerate(run_dirs):
-        e = _closest(read_analysis(rd), t)
+    for i, (rd, entries) in enumerate(zip(run_dirs, _analyses(run_dirs, analyses))):
+        e = _closest(entries, t)
         if e is None or field not in e["slices"]:
             continue
         a = e["attrs"]

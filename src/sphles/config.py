@@ -314,9 +314,11 @@ def _cross_checks(cfg: Config):
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
     if ((cfg.scheme.upwind_scale != 1.0 or cfg.scheme.upwind_switch != "none")
             and cfg.scheme.frame != "lagrangian"):
-        raise ConfigError(f"scheme.upwind_scale = {cfg.scheme.upwind_scale:g}: only the "
-                          "Lagrangian frame's Riemann problem has it (scheme.frame = "
-                          f"{cfg.scheme.frame!r})")
+        key, val = (("upwind_scale", f"{cfg.scheme.upwind_scale:g}")
+                    if cfg.scheme.upwind_scale != 1.0
+                    else ("upwind_switch", repr(cfg.scheme.upwind_switch)))
+        raise ConfigError(f"scheme.{key} = {val}: only the Lagrangian frame's Riemann "
+                          f"problem has it (scheme.frame = {cfg.scheme.frame!r})")
     from .sfs import load_plugin, model_names
     if cfg.sfs.plugin:
         try:

@@ -35,7 +35,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .analysis_plots import _closest, plot_run_slices, plot_spectra  # noqa: E402
+from .analysis_plots import plot_run_slices, plot_spectra, spectrum_curve  # noqa: E402
 from .diagnostics.analyze import read_analysis  # noqa: E402
 from .io.series import read_series  # noqa: E402
 from .plots import smooth_dissipation  # noqa: E402
@@ -72,6 +72,9 @@ class ReportRun:
             except (ValueError, IndexError):
                 self.series = None
         self.analysis = read_analysis(self.dir) if self.dir.is_dir() else {}
+        self.status = self._status()
+        self.eps_t = (smooth_dissipation(self.series["t"], self.series["e_v"], window=0.2)
+                      if self.series is not None else None)
 
     def get(self, section, key, default=None):
         return self.config.get(section, {}).get(key, default)
@@ -89,8 +92,8 @@ class ReportRun:
         return self.get("sfs", "model", "none") != "none" and float(
             self.get("sfs", "filter_width", 0.0)) > 0
 
-    @property
-    def status(self):
+    def _status(self):
+        """One line on how far the run got (read once: the checkpoint is an HDF5 file)."""
         st = self.record.get("status")
         ck = checkpoint_time(self.dir)
         if ck is not None and ck >= self.t_end * (1 - 1e-12):
@@ -141,10 +144,6 @@ def _value_at(s, key, t):
     return float(np.interp(t, s["t"], s[key]))
 
 
-def _eps_t(s):
-    return smooth_dissipation(s["t"], s["e_v"], window=0.2)
-
-
 def _style(run, k):
     return {"color": f"C{k % 10}", "ls": "--" if run.sfs else "-", "lw": 1.5}
 
@@ -171,7 +170,7 @@ def plot_energy_panels(runs, path, title, labels, eps=True, dns=True):
         suffix = "" if r.status == "complete" else f" ({r.status})"
         a1.plot(r.series["t"], r.series["e_v"], label=lab + suffix, **st)
         if eps:
-            a2.plot(r.series["t"], _eps_t(r.series), label=lab + suffix, **st)
+            a2.plot(r.series["t"], r.eps_t, label=lab + suffix, **st)
     a1.set_xlabel("t [s]")
     a1.set_ylabel(r"$e_v$ [m$^2$/s$^2$]")
     a1.set_title("(a) averaged kinetic energy")
@@ -217,16 +216,10 @@ def plot_ev_groups(groups, path, titles):
 def plot_spectra_at(runs, labels, path, t, title):
     curves = []
     for k, (r, lab) in enumerate(zip(runs, labels)):
-        e = _closest(r.analysis, t)
-        if e is None or e["spectrum"] is None:
-            continue
-        a = e["attrs"]
-        ts = float(a["Time"])
-        lab = lab if abs(ts - t) < 1e-6 * max(1, t) else f"{lab} (t = {ts:g})"
-        st = _style(r, k)
-        curves.append({"k": e["spectrum"][0], "E": e["spectrum"][1], "e_v": float(a["e_v"]),
-                       "k_kern": float(a["k_kern"]), "label": lab, "color": st["color"],
-                       "ls": st["ls"]})
+        c = spectrum_curve(r.analysis, t, lab)
+        if c is not None:
+            st = _style(r, k)
+            curves.append(dict(c, color=st["color"], ls=st["ls"]))
     if not curves:
         return None
     return plot_spectra(curves, path, title=title)
@@ -250,7 +243,7 @@ def energy_table(runs):
     for r in runs:
         if r.series is None:
             continue
-        eps = _eps_t(r.series)
+        eps = r.eps_t
         cells = [r.label]
         for t, ref in zip(TABLE_TIMES, dns_e):
             v = _value_at(r.series, "e_v", t)
@@ -373,7 +366,7 @@ def _slice_figure(page, tagged, field, t, fname, caption):
     if not tagged:
         return
     path = plot_run_slices([r.dir for r, _ in tagged], page.outdir / fname, field, t,
-                           [lab for _, lab in tagged])
+                           [lab for _, lab in tagged], [r.analysis for r, _ in tagged])
     if not page.figure(path, caption):
         page.missing(f"{field} slices at t = {t:g} (snapshots not analysed yet)")
 

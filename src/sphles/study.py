@@ -45,6 +45,7 @@ import h5py
 
 from .config import ConfigError, load_config
 from .io.atomic import write_text_atomic
+from .runner import _hms
 
 STUDY_FILE = "study.json"
 LOG = "run.log"
@@ -214,13 +215,6 @@ def _cores():
         return os.cpu_count() or 1
 
 
-def _hms(sec):
-    if sec is None or not math.isfinite(sec):
-        return "--:--:--"
-    sec = int(round(sec))
-    return f"{sec // 3600:02d}:{sec // 60 % 60:02d}:{sec % 60:02d}"
-
-
 class StudyRunner:
     """Plans, runs and records a study (see the module docstring)."""
 
@@ -235,6 +229,7 @@ class StudyRunner:
         if unknown:
             raise ConfigError(f"--redo {sorted(unknown)}: no such run in the study")
         self.record = self._read_record()
+        self.machine = machine_info()
 
     # ---------------------------------------------------------------- bookkeeping
     def _read_record(self):
@@ -253,12 +248,17 @@ class StudyRunner:
         self.record.update({
             "name": st.name, "source": str(st.source) if st.source else "",
             "base": str(st.base), "set": st.overrides, "cli_set": self.cli_overrides,
-            "analyze": st.analyze, "machine": machine_info(),
+            "analyze": st.analyze, "machine": self.machine,
             "order": [r.name for r in st.runs],
             "definition": {r.name: {"label": r.label, "set": r.overrides,
                                     "figures": r.figures, "config": r.config_toml}
                            for r in st.runs}})
         write_text_atomic(self.out / STUDY_FILE, json.dumps(self.record, indent=1))
+
+    def _add_wall(self, name, kind, t0):
+        rec = self._status(name)
+        rec["wall_" + kind] = rec.get("wall_" + kind, 0.0) + (time.perf_counter() - t0)
+        return rec
 
     def _status(self, name):
         return self.record["runs"].setdefault(name, {"status": "pending", "wall_run": 0.0,
@@ -372,9 +372,7 @@ class StudyRunner:
                     if rc is None:
                         continue
                     log.close()
-                    rec = self._status(name)
-                    rec["wall_" + kind] = rec.get("wall_" + kind, 0.0) + (
-                        time.perf_counter() - t0)
+                    rec = self._add_wall(name, kind, t0)
                     del active[name]
                     if rc == 0 and rest:
                         start(r, rest)
@@ -411,10 +409,7 @@ class StudyRunner:
                 except subprocess.TimeoutExpired:
                     proc.kill()
                 log.close()
-                rec = self._status(name)
-                rec["status"] = "interrupted"
-                rec["wall_" + kind] = rec.get("wall_" + kind, 0.0) + (
-                    time.perf_counter() - t0)
+                self._add_wall(name, kind, t0)["status"] = "interrupted"
             self._save()
             w(f"study: interrupted; run `sphles study` again to continue\n")
             return 130
@@ -436,7 +431,7 @@ class StudyRunner:
             f = 1.0 if rec.get("status") in ("done", "failed", "error") else \
                 min(1.0, series_time(self.out / r.name) / r.config.run.t_end)
             done += cost[r.name] * max(0.0, f - frac0[r.name])
-        eta = wall * (total - done) / done if done > 0 else None
+        eta = wall * (total - done) / done if done > 0 else math.nan
         finished = sum(self._status(r.name).get("status") in ("done", "failed", "error")
                        for r, _ in todo)
         running = ", ".join(

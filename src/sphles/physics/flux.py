@@ -106,37 +106,34 @@ def pair_flux(dx, dy, dz, r, kid,
         Fx = -px * Aabs
         Fy = -py * Aabs
         Fz = -pz * Aabs
-    elif riemann == RIEMANN_KT:
+    else:
         # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal
-        # components enter p*.
+        # components enter p*, their jump scaled by the upwind factor.
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         vL, vR = scaled_jump_velocities(
             vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch,
-                                    upwind_threshold))
-        pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
-        if not (math.isfinite(pstar) and math.isfinite(g)):
+                                  upwind_threshold))
+        g = 0.0
+        pstar = math.nan
+        if riemann == RIEMANN_KT:
+            pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
+            if not math.isfinite(g):
+                pstar = math.nan
+        if not math.isfinite(pstar):
+            # HLLC, and the fallback of a non-finite KT flux
+            g = 0.0
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                        rhoa, dvn, pa, rhob, -dvn, pb, c_s,
                                        _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
                                                      p_cap_factor))
-            g = 0.0
-        Fx = -pstar * Ax - g * Aabs * (vx_R - vx_L)
-        Fy = -pstar * Ay - g * Aabs * (vy_R - vy_L)
-        Fz = -pstar * Az - g * Aabs * (vz_R - vz_L)
-    else:
-        vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
-                                                    vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
-        vL, vR = scaled_jump_velocities(
-            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch,
-                                    upwind_threshold))
-        pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
-                                   rhoa, dvn, pa, rhob, -dvn, pb, c_s,
-                                   _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
-                                                 p_cap_factor))
         Fx = -pstar * Ax
         Fy = -pstar * Ay
         Fz = -pstar * Az
+        if g != 0.0:       # KT's velocity-jump term of the momentum flux
+            Fx -= g * Aabs * (vx_R - vx_L)
+            Fy -= g * Aabs * (vy_R - vy_L)
+            Fz -= g * Aabs * (vz_R - vz_L)
 
     dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
                                   vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,

@@ -16,7 +16,8 @@ import numpy as np
 from .backends import backend_class
 from .backends.base import NeighbourRadiusError
 from .cases import make_initial_state
-from .config import Config
+from .config import Config, ConfigError
+from .parallel import world
 from .physics.flux import FRAME_EULERIAN
 from .scheme import (CHECKPOINT_FIELDS, fields_with_role, lattice_smoothing_length,
                      make_params)
@@ -45,9 +46,10 @@ class Simulation:
     """
 
     def __init__(self, cfg: Config, state: ParticleState | None = None, t0: float = 0.0,
-                 _restore: dict | None = None):
+                 _restore: dict | None = None, _n_total: int | None = None):
         self.cfg = cfg
         self.dtype = DTYPES[cfg.run.precision]
+        self.comm = comm = world()
         st = make_initial_state(cfg) if state is None else state
         self.box = np.asarray(st.box, dtype=np.float64)
         self.sfs_model = get_model(cfg.sfs.model)
@@ -56,13 +58,29 @@ class Simulation:
         self.eulerian = self.params.frame == FRAME_EULERIAN
         sfs_fn = (None if self.sfs_model is None or cfg.sfs.filter_width == 0.0
                   else self.sfs_model.function)
-        cls = backend_class(cfg.run.backend)
-        self.backend = cls(self.params, self.box, st.n, self.dtype, cfg.scheme.neighbour_skin,
-                           sfs_function=sfs_fn, threads=cfg.run.threads)
         H = st.H
+        n_total = st.n if _n_total is None else int(_n_total)
         if not np.all(H > 0):
-            H = np.full(st.n, lattice_smoothing_length(self.box, st.n, self.params.n_ngb))
-        self.backend.upload({"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids})
+            H = np.full(st.n, lattice_smoothing_length(self.box, n_total, self.params.n_ngb))
+        arrays = {"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids}
+        if comm.parallel:
+            if cfg.run.backend != "cpu":
+                raise ConfigError(f"run.backend = {cfg.run.backend!r} does not run across MPI "
+                                  f"ranks yet; use run.backend = \"cpu\" under mpiexec")
+            from .backends.distributed import DistributedCPUBackend
+            if _n_total is None:     # a whole state: this rank starts with its share
+                a, b = rank_rows(n_total, comm.rank, comm.size)
+                arrays = {k: v[a:b] for k, v in arrays.items()}
+            n_local = len(arrays["x"])
+            self.backend = DistributedCPUBackend(
+                self.params, self.box, n_local, self.dtype, cfg.scheme.neighbour_skin,
+                sfs_function=sfs_fn, threads=cfg.run.threads, comm=comm, n_total=n_total)
+        else:
+            cls = backend_class(cfg.run.backend)
+            self.backend = cls(self.params, self.box, st.n, self.dtype,
+                               cfg.scheme.neighbour_skin, sfs_function=sfs_fn,
+                               threads=cfg.run.threads)
+        self.backend.upload(arrays)
         self.t = float(t0)
         self.step_count = 0
         self.last_dt = 0.0
@@ -88,8 +106,13 @@ class Simulation:
 
     @property
     def n(self):
-        """Number of particles."""
+        """Number of particles (of all ranks)."""
         return self.backend.n
+
+    @property
+    def n_local(self):
+        """Number of particles of this rank (``n`` on one process)."""
+        return getattr(self.backend, "n_own", self.backend.n)
 
     @property
     def state(self) -> ParticleState:
@@ -136,16 +159,18 @@ class Simulation:
         a backend that keeps none; another backend then builds afresh)."""
         out = dict(zip(CHECKPOINT_FIELDS, self.host(*CHECKPOINT_FIELDS)))
         out.update({"box": self.box, "t": self.t, "step_count": self.step_count,
-                    "dt": self.dt, "last_dt": self.last_dt, "backend": self.backend.name})
+                    "dt": self.dt, "last_dt": self.last_dt, "backend": self.backend.name,
+                    "n_total": self.n})
         out.update(self.backend.neighbour_state())
         return out
 
     @classmethod
     def from_checkpoint(cls, cfg: Config, ck: dict) -> "Simulation":
-        """Rebuild a simulation from :meth:`checkpoint_state` (no force evaluation)."""
+        """Rebuild a simulation from :meth:`checkpoint_state` (no force evaluation).  Under
+        MPI ``ck`` holds this rank's rows only and ``ck["n_total"]`` the particle count."""
         st = ParticleState(np.array(ck["x"]), np.array(ck["v"]), np.array(ck["m"]),
                            np.array(ck["H"]), np.array(ck["ids"]), np.array(ck["box"]))
-        return cls(cfg, state=st, _restore=ck)
+        return cls(cfg, state=st, _restore=ck, _n_total=ck.get("n_total"))
 
     def _restore(self, ck):
         # the carried fields other than H (which travels with the state); a field that an
@@ -229,4 +254,9 @@ class Simulation:
         return dt
 
 
-__all__ = ["Simulation", "SimulationError"]
+def rank_rows(n, rank, size):
+    """Rows [a, b) of an n-row table that rank ``rank`` of ``size`` reads or starts with."""
+    return n * rank // size, n * (rank + 1) // size
+
+
+__all__ = ["Simulation", "SimulationError", "rank_rows"]

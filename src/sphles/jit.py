@@ -19,7 +19,8 @@ import numba
 #: Host-only modules (command line, orchestration, figures): no compiled function reaches
 #: them, so editing them keeps the compiled cache.
 HOST_ONLY = {"cli.py", "study.py", "report.py", "runner.py", "plots.py", "analysis_plots.py",
-             "reference.py", "diagnostics/analyze.py", "io/yt_dataset.py"}
+             "reference.py", "diagnostics/analyze.py", "io/yt_dataset.py", "parallel.py",
+             "backends/distributed.py", "io/gather.py"}
 
 
 def _source_hash():

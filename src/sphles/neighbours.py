@@ -3,7 +3,9 @@
 The list is symmetric: j is a neighbour of i iff r_ij < max(Hs_i, Hs_j), where Hs >= H is the
 search radius (the support radius plus a skin, so the H solve can grow H without a rebuild).
 Stored in CSR form (``offsets``, ``neighbours``), self excluded, ordered by the cell
-traversal, so every pass over it is deterministic.
+traversal and, within a cell, by particle id: a row is the same sequence of particles
+whatever the array order, so the per-particle sums of a pass are too (the basis of equal
+results for any number of MPI ranks).
 """
 from dataclasses import dataclass
 
@@ -124,7 +126,7 @@ class NeighbourList:
 @loop
 def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fill,
                    capacity, counts):
-    n = x.shape[0]
+    n = counts.shape[0]     # rows: the first n particles (the others are only candidates)
     bx, by, bz = box[0], box[1], box[2]
     for i in prange(n):
         xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
@@ -161,15 +163,16 @@ def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fi
         counts[i] = cnt
 
 
-def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0):
-    """Neighbour list (see module docstring); ``order``/``cell_start`` from
-    :func:`counting_sort` of the particles' cell indices.
+def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0, rows=None):
+    """Neighbour list (see module docstring) of the first ``rows`` particles (default: all;
+    the others are candidates only, e.g. ghost copies); ``order``/``cell_start`` from
+    :func:`cell_order` of the particles' cell indices.
 
     With ``capacity`` > 0 the list is filled in one traversal into rows of that many slots
     (padded layout); if any particle has more neighbours, it falls back to counting first
     (exact rows, two traversals).  Requires the cell width times ``reach`` to be >= max(Hs).
     """
-    n = x.shape[0]
+    n = x.shape[0] if rows is None else int(rows)
     counts = np.empty(n, dtype=np.int64)
     if capacity > 0:
         start = np.arange(n, dtype=np.int64) * capacity
@@ -189,15 +192,28 @@ def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0
     return NeighbourList(offsets[:-1], offsets[1:], nbr)
 
 
-def neighbour_list(x, R, box, capacity=0):
+def cell_order(cid, ncells_total, ids=None):
+    """(order, cell_start) as :func:`counting_sort`, but within a cell by ``ids`` when given
+    (a canonical order, independent of the array order)."""
+    if ids is None:
+        return counting_sort(cid, ncells_total)
+    order = np.lexsort((ids, cid)).astype(np.int64)
+    start = np.zeros(ncells_total + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cid, minlength=ncells_total), out=start[1:])
+    return order, start
+
+
+def neighbour_list(x, R, box, capacity=0, ids=None, rows=None, hmax=None):
     """Neighbour list of positions ``x`` (in [0, box)) with search radii ``R``: every j with
-    r_ij < max(R_i, R_j).  Builds the cell grid itself (see :func:`build_neighbour_list`)."""
+    r_ij < max(R_i, R_j).  Builds the cell grid itself (see :func:`build_neighbour_list`),
+    of cells for the search radius ``hmax`` (default max R; all ranks of a run pass the
+    global one), ordered within cells by ``ids`` if given; rows for the first ``rows``."""
     box = np.asarray(box, dtype=x.dtype)
-    hmax = float(np.max(R))
+    hmax = float(np.max(R)) if hmax is None else float(hmax)
     if 2.0 * hmax >= float(np.min(box)):
         raise ValueError(f"search radius {hmax:.4g} exceeds half the smallest box length "
                          f"{float(np.min(box)):.4g}")
     ncell, reach = cell_layout(box, hmax)
     cid = cell_indices(x, box, ncell)
-    order, cell_start = counting_sort(cid, int(np.prod(ncell)))
-    return build_neighbour_list(x, R, box, ncell, reach, cell_start, order, capacity)
+    order, cell_start = cell_order(cid, int(np.prod(ncell)), ids)
+    return build_neighbour_list(x, R, box, ncell, reach, cell_start, order, capacity, rows)

@@ -104,21 +104,26 @@ CHECKPOINT_FIELDS = fields_with_role("conserved", "carried")
 class Pass:
     """A loop over particles (and their neighbours): the fields it reads and writes.
     ``velocity``/``mass`` placeholders mean the evaluation's velocity (v or v_pred) and
-    mass (m or m_pred)."""
+    mass (m or m_pred).  ``neighbour_reads``: what the pair function reads of neighbour j,
+    i.e. what a distributed run refreshes in its ghost copies before the pass."""
     name: str
     reads: tuple
     writes: tuple
     pair: bool = True
+    neighbour_reads: tuple = ()
 
 
+_FORCE_READS = ("x", "ids", "H", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
+                "eta_sfs", "mass", "fce")
 PASSES = (
-    Pass("density", ("x", "H", "ngb_factor"), ("H", "n")),
+    Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), neighbour_reads=("x",)),
     Pass("volumes", ("mass", "n"), ("rho", "vol"), pair=False),
     Pass("gradients", ("x", "H", "rho", "velocity"),
-         ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor")),
+         ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor"),
+         neighbour_reads=("x", "H", "rho", "velocity")),
     Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
-    Pass("forces", ("x", "ids", "H", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
-                    "eta_sfs", "mass", "fce"), ("force", "mdot", "vsig", "acc", "closure")),
+    Pass("forces", _FORCE_READS, ("force", "mdot", "vsig", "acc", "closure"),
+         neighbour_reads=_FORCE_READS),
     Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
 )
 

@@ -35,9 +35,9 @@ from .base import Backend, NeighbourRadiusError
 # -- loops -------------------------------------------------------------------------------------
 @loop
 def density_loop(x, box, start, end, nbr, H, Hcap, ngb_factor, n_out, prm):
-    """H solve of every particle in place (pass 'density'); returns the number of particles
-    whose solution lies beyond their search radius or that did not converge."""
-    n = x.shape[0]
+    """H solve of every particle with a list row in place (pass 'density'); returns the number
+    of particles whose solution lies beyond their search radius or that did not converge."""
+    n = start.shape[0]
     bad = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         h = min(H[i], Hcap[i])
@@ -71,7 +71,7 @@ def volume_loop(m, n, rho, vol):
 def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J, fce,
                   ngb_factor):
     """Pass 'gradients': B_i, kappa_i and the limited gradients of rho, p and v."""
-    for i in prange(x.shape[0]):
+    for i in prange(start.shape[0]):
         hi = H[i]
         fi = gradient_fields(rho, v, i)
         acc = gradient_init()
@@ -108,10 +108,12 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
 
     Each pair is evaluated once, by the particle of the lower id (so with the operands in id
     order, as on every backend), and its flux added to it and subtracted from the other
-    (half the work of a gather).  fbuf (FORCE_CHUNKS, N, 4) and vbuf (FORCE_CHUNKS, N) are
-    scratch buffers.
+    (half the work of a gather).  fbuf (FORCE_CHUNKS, N, 8) and vbuf (FORCE_CHUNKS, N) are
+    scratch buffers.  Particles beyond the list's rows (index >= N = len(start)) are ghost
+    copies of another rank's particles: a pair with a ghost is evaluated here whatever the
+    ids (in id order, so bit for bit as its owner evaluates it) and only i's side kept.
     """
-    n = x.shape[0]
+    n = start.shape[0]
     T = fbuf.shape[0]
     c2 = 2.0 * prm.c_s
     for c in prange(T):
@@ -127,14 +129,19 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
             vs = c2
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
-                if ids[j] <= idi:
+                ghost = j >= n
+                if ids[j] <= idi and not ghost:
                     continue        # the particle of the lower id evaluates the pair
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
                 Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs,
                                 prm.rho_ref, prm.p_ref, prm.c_s)
-                Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                if ids[j] < idi:    # a ghost of lower id: its order, and i's side negated
+                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
+                    Fm, Fx, Fy, Fz, Ax, Ay, Az = -Fm, -Fx, -Fy, -Fz, -Ax, -Ay, -Az
+                else:
+                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(dx, dy, dz, r2, Si, Sj, prm)
                 A = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
                 fx += Fx
                 fy += Fy
@@ -144,6 +151,9 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 ay += Ay
                 az += Az
                 aa += A
+                vs = max(vs, w)
+                if ghost:
+                    continue
                 fbuf[c, j, 0] -= Fx
                 fbuf[c, j, 1] -= Fy
                 fbuf[c, j, 2] -= Fz
@@ -152,7 +162,6 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 fbuf[c, j, 5] -= Ay
                 fbuf[c, j, 6] -= Az
                 fbuf[c, j, 7] += A
-                vs = max(vs, w)
                 vbuf[c, j] = max(vbuf[c, j], w)
             fbuf[c, i, 0] += fx
             fbuf[c, i, 1] += fy
@@ -254,7 +263,7 @@ def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
     """A_ij for every neighbour-list entry (out has shape (len(nbr), 3)), computed as the
     force loop does: for the ordered pair (a, b), a < b, and negated on b's side; zero for
     entries with r >= max(H_i, H_j).  A diagnostic for tests."""
-    n = x.shape[0]
+    n = start.shape[0]
     for i in prange(n):
         for k in range(start[i], end[i]):
             j = nbr[k]
@@ -284,7 +293,7 @@ def face_areas(x, box, start, end, nbr, H, vol, B, kid, out):
 @loop
 def count_interacting(x, box, start, end, nbr, H):
     """Number of list entries with r_ij < max(H_i, H_j) (ordered pairs), for benchmarks."""
-    n = x.shape[0]
+    n = start.shape[0]
     cnt = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         c = 0
@@ -300,7 +309,13 @@ def count_interacting(x, box, start, end, nbr, H):
 
 # -- the backend ---------------------------------------------------------------------------------
 class CPUBackend(Backend):
-    """Fields are numpy arrays in particle (cell) order; a Verlet list with skin."""
+    """Fields are numpy arrays in particle (cell) order; a Verlet list with skin.
+
+    The first ``n_own`` entries of every array are this process's particles; a distributed
+    run (:mod:`sphles.backends.distributed`) appends ghost copies of other ranks' particles
+    behind them, which the loops read as neighbours but never update.  Collective decisions
+    go through :meth:`_max` and :meth:`_all` (identities here).
+    """
 
     name = "cpu"
 
@@ -310,6 +325,7 @@ class CPUBackend(Backend):
                                   numba.config.NUMBA_NUM_THREADS))
         self.f = {f.name: np.full(f.shape(n), f.initial or 0,
                                   np.int64 if f.kind == "int" else dtype) for f in FIELDS}
+        self.n_own = self.n
         self._fbuf = np.zeros((FORCE_CHUNKS, n, FORCE_COLUMNS), dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, n), dtype)
         self.neighbours = None
@@ -320,10 +336,22 @@ class CPUBackend(Backend):
     # -- data ----------------------------------------------------------------------------------
     def upload(self, arrays):
         for k, a in arrays.items():
-            self.f[k][...] = a
+            self.f[k][:self.n_own] = a
 
     def to_host(self, names):
-        return {k: self.f[k] for k in names}
+        o = self.n_own
+        return {k: self.f[k] if self.f[k].shape[0] == o else self.f[k][:o] for k in names}
+
+    def own(self, name):
+        """The owned part of a field (a view)."""
+        return self.f[name][:self.n_own]
+
+    # -- collective decisions (one process: identities) -------------------------------------
+    def _max(self, value):
+        return value
+
+    def _all(self, flag):
+        return bool(flag)
 
     def array_bytes(self):
         arrays = list(self.f.values()) + [self._fbuf, self._vbuf, self._R, self._x_built,
@@ -350,27 +378,26 @@ class CPUBackend(Backend):
         self.f["x"][...] = x_now
 
     def _sort(self, hmax):
-        """Re-sort particles into cell order (Morton curve of the cell grid)."""
+        """Re-sort particles into cell order (Morton curve of the cell grid), by id within a
+        cell: the order is a function of the positions alone, as on every rank count."""
         x = self.f["x"]
-        ncell, _ = nb.cell_layout(self.box_array, hmax)
-        cid = nb.cell_indices(x, self.box_array.astype(x.dtype), ncell)
-        cid = nb.morton_cell_rank(ncell)[cid]
-        order, _ = nb.counting_sort(cid, int(np.prod(ncell)))
+        order = morton_order(x, self.f["ids"], self.box_array, hmax)[0]
         for k in SORTED_FIELDS:
             self.f[k] = np.ascontiguousarray(self.f[k][order])
 
     def _build(self, R):
         x = self.f["x"]
-        hmax = float(R.max())
+        hmax = self._max(float(R.max(initial=0.0)))
         if 2.0 * hmax >= self.box_array.min():
             raise NeighbourRadiusError(hmax, self.box_array.min())
         t0 = time.perf_counter()
         cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
-        self.neighbours = nb.neighbour_list(x, R, self.box_array, cap)
+        self.neighbours = nb.neighbour_list(x, R, self.box_array, cap,
+                                            ids=self.f["ids"], rows=self.n_own, hmax=hmax)
         nl = self.neighbours
         self._max_row = int(np.max(nl.end - nl.start, initial=0))
         self._R = R
-        self._x_built = x.copy()
+        self._x_built = x[:self.n_own].copy()
         self._cap = R.copy()
         self.list_builds += 1
         self.add_time("neighbours", time.perf_counter() - t0)
@@ -380,53 +407,73 @@ class CPUBackend(Backend):
         and rebuild it.  A pair with r < max(H_i, H_j) now was within max(R_i, R_j) at the
         build if H_i + 2 d_max <= R_i for all i (d_max: the largest displacement since the
         build); the H solve is capped at R_i - 2 d_max."""
-        H = self.f["H"]
+        H = self.own("H")
         if not force and self.neighbours is not None:
-            dmax = float(max_displacement(self.f["x"], self._x_built, self.box))
+            dmax = self._max(float(max_displacement(self.own("x"), self._x_built, self.box)))
             cap = self._R - 2.0 * dmax
-            if np.all(H * 1.02 < cap):
+            if self._all(np.all(H * 1.02 < cap)):
                 self._cap = cap.astype(H.dtype)
                 return
         skin = 1.0 + self.skin
-        self._sort(float(H.max()) * skin)
-        self._build(H * skin)
+        self._sort(self._max(float(H.max(initial=0.0))) * skin)
+        self._build(self.own("H") * skin)     # H of the sorted order
 
     # -- passes ------------------------------------------------------------------------------------
     def solve_density(self):
-        f, nl = self.f, self.neighbours
         for _ in range(8):
+            f, nl = self.f, self.neighbours
+            self._refresh("density")
             t1 = time.perf_counter()
             bad = density_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], self._cap,
                                f["ngb_factor"], f["n"], self.params)
             self.add_time("smoothing_length", time.perf_counter() - t1)
+            bad = self._max(int(bad))          # any rank's failure makes all ranks retry
+            self._stale("density")
             if bad == 0:
                 return 0
-            # H must grow beyond the list's reach: rebuild (same particle order) larger.
-            self._build((np.maximum(self._R, f["H"]) * 1.25).astype(f["H"].dtype))
-            nl = self.neighbours
+            # H must grow beyond the list's reach: rebuild larger.
+            H = self.own("H")
+            self._build((np.maximum(self._R, H) * 1.25).astype(H.dtype))
         return int(bad)
 
+    # -- ghost copies (a distributed run refreshes them; one process has none) --------------
+    def _refresh(self, pass_name, velocity="v", mass="m"):
+        """Bring the ghost copies of what pass ``pass_name`` reads of neighbours up to date."""
+
+    def _stale(self, pass_name, velocity="v", mass="m", names=()):
+        """Mark what ``pass_name`` (or the integrator: ``names``) wrote as stale in ghosts."""
+
     def volumes(self, mass):
-        f = self.f
-        volume_loop(f[mass], f["n"], f["rho"], f["vol"])
+        o = self.n_own
+        volume_loop(self.own(mass), self.own("n"), self.f["rho"][:o], self.f["vol"][:o])
+        self._stale("volumes", mass=mass)
 
     def gradients(self, velocity):
+        self._refresh("gradients", velocity=velocity)
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
         gradient_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["rho"], f[velocity],
                       self.params, f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"],
                       f["fce"], f["ngb_factor"])
         self.add_time("gradients", time.perf_counter() - t0)
+        self._stale("gradients", velocity=velocity)
 
     def eddy_viscosity(self):
-        f = self.f
         t0 = time.perf_counter()
-        eddy_viscosity_loop(f["J"], f["rho"], f["H"], self.params, self.sfs_function,
-                            f["eta_sfs"])
+        eddy_viscosity_loop(self.own("J"), self.own("rho"), self.own("H"), self.params,
+                            self.sfs_function, self.own("eta_sfs"))
         self.add_time("sfs", time.perf_counter() - t0)
+        self._stale("eddy_viscosity")
 
     def eddy_viscosity_problem(self):
-        e = self.f["eta_sfs"]
+        return self._first_problem(self._local_eddy_viscosity_problem())
+
+    def _first_problem(self, problem):
+        """The problem found by the first rank that found one (here: this one's)."""
+        return problem
+
+    def _local_eddy_viscosity_problem(self):
+        e = self.own("eta_sfs")
         bad = ~np.isfinite(e) | (e < 0)
         if bad.any():
             i = int(np.argmax(bad))
@@ -434,6 +481,7 @@ class CPUBackend(Backend):
         return None
 
     def forces(self, velocity, mass, dt=0.0):
+        self._refresh("forces", velocity=velocity, mass=mass)
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
         force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["vol"],
@@ -442,38 +490,53 @@ class CPUBackend(Backend):
                    self._fbuf, self._vbuf, f["force"], f["vsig"], f["mdot"], f["acc"],
                    f["closure"])
         self.add_time("forces", time.perf_counter() - t0)
+        self._stale("forces", velocity=velocity, mass=mass)
         self.pair_count = nl.entries
 
-    # -- integrator ----------------------------------------------------------------------------
+    # -- integrator (owned particles only) ------------------------------------------------------
     def kick(self, h, out="v"):
-        f = self.f
-        kick_loop(f["v"], f["acc"], h, f[out])
+        kick_loop(self.own("v"), self.own("acc"), h, self.own(out))
+        self._stale(None, names=(out,))
 
     def drift(self, dt):
-        f = self.f
-        drift_loop(f["x"], f["v"], dt, self.box)
+        drift_loop(self.own("x"), self.own("v"), dt, self.box)
+        self._stale(None, names=("x",))
 
     def eulerian_predict(self, dt):
-        f = self.f
-        eulerian_predict_loop(f["m"], f["v"], f["force"], f["mdot"], dt, f["m_pred"],
-                              f["v_pred"], f["m_half"], f["P_half"])
+        o = self.own
+        eulerian_predict_loop(o("m"), o("v"), o("force"), o("mdot"), dt, o("m_pred"),
+                              o("v_pred"), o("m_half"), o("P_half"))
+        self._stale(None, names=("m_pred", "v_pred", "m_half", "P_half"))
 
     def eulerian_correct(self, dt):
-        f = self.f
-        eulerian_correct_loop(f["m_half"], f["P_half"], f["force"], f["mdot"], dt, f["m"],
-                              f["v"], f["acc"])
+        o = self.own
+        eulerian_correct_loop(o("m_half"), o("P_half"), o("force"), o("mdot"), dt, o("m"),
+                              o("v"), o("acc"))
+        self._stale(None, names=("m", "v", "acc"))
 
     def summary(self):
-        f = self.f
+        return self.combine_summary(*self._summary_chunks())
+
+    def _summary_chunks(self):
+        o = self.own
         sums = np.zeros((SUMMARY_CHUNKS, len(SERIES_SUMS)))
         mins = np.zeros((SUMMARY_CHUNKS, len(SERIES_MINS)))
         maxs = np.zeros((SUMMARY_CHUNKS, len(SERIES_MAXS)))
-        summary_loop(f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"], f["vol"], f["kappa"],
-                     f["J"], f["eta_sfs"], f["vsig"], f["closure"], self.params, sums, mins,
+        summary_loop(o("m"), o("x"), o("v"), o("acc"), o("H"), o("rho"), o("vol"), o("kappa"),
+                     o("J"), o("eta_sfs"), o("vsig"), o("closure"), self.params, sums, mins,
                      maxs)
-        return self.combine_summary(sums, mins, maxs)
+        return sums, mins, maxs
 
     def interacting_pairs(self):
         nl = self.neighbours
         return int(count_interacting(self.f["x"], self.box, nl.start, nl.end, nl.nbr,
                                      self.f["H"]))
+
+
+def morton_order(x, ids, box, hmax):
+    """(order, Morton cell rank of every particle) on the cell grid for search radius hmax:
+    particles sorted along the Morton curve of the cells, by id within a cell."""
+    ncell, _ = nb.cell_layout(box, hmax)
+    cid = nb.cell_indices(x, np.asarray(box, dtype=x.dtype), ncell)
+    key = nb.morton_cell_rank(ncell)[cid]
+    return np.lexsort((ids, key)), key

@@ -26,7 +26,8 @@ def _cmd_run(args):
         return 3
     except Interrupted as e:
         return 128 + e.signum
-    if not args.no_plot:
+    from .parallel import world
+    if not args.no_plot and world().rank == 0:
         from .plots import plot_energy
         p = plot_energy([out], out / "energy.png")
         print(f"plot: {p}")
@@ -209,14 +210,30 @@ def main(argv=None):
         print(schema_markdown())
         return 0
     args = build_parser().parse_args(argv)
+    from .parallel import MPIUnavailable, world
+    try:
+        comm = world()
+    except MPIUnavailable as e:
+        print(f"sphles: error: {e}", file=sys.stderr)
+        return 2
     try:
         return args.func(args)
     except ConfigError as e:
-        print(f"sphles: error: {e}", file=sys.stderr)
+        if comm.rank == 0:       # every rank finds the same error; one prints it
+            print(f"sphles: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sphles: interrupted", file=sys.stderr)
         return 130
+    except Exception:
+        if not comm.parallel:
+            raise
+        # an unexpected error on one rank: print it and end every rank (no rank waits
+        # forever in a collective the failed one will never reach)
+        import traceback
+        traceback.print_exc()
+        sys.stderr.flush()
+        comm.comm.Abort(1)
 
 
 if __name__ == "__main__":

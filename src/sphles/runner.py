@@ -1,8 +1,15 @@
 """Running a configuration to its end time: series, snapshots, checkpoints, progress,
-failure detection, signals and exact resume."""
+failure detection, signals and exact resume.
+
+Under ``mpiexec -n R`` every rank runs this same code: rank 0 writes the text files and
+prints, snapshots and checkpoints are gathered to it in chunks, and every decision that ends
+or pauses the run (the state check, a signal, a due checkpoint) is taken collectively, so
+all ranks stop at the same step with the same message and exit code.
+"""
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import signal
 import sys
@@ -19,6 +26,7 @@ from .io.checkpoint import read_checkpoint, write_checkpoint
 from .io.series import COLUMNS, SeriesWriter
 from .io.snapshots import SnapshotError, snapshot_name, write_snapshot
 from .io.xdmf import write_series_xdmf, write_snapshot_xdmf
+from .parallel import world
 
 CHECKPOINT = "checkpoint.h5"
 RUN_FILES = ("config.toml", "series.csv", CHECKPOINT)
@@ -34,7 +42,8 @@ class Interrupted(Exception):
 
 def check_state(sim, dt0):
     """Raise SimulationError naming time, step, particle and quantity if the state is not
-    finite, leaves the configured density/pressure band, or the time step collapsed."""
+    finite, leaves the configured density/pressure band, or the time step collapsed.  The
+    reduction is global; under MPI the message is the first rank's (the same on all)."""
     run, fl, s = sim.cfg.run, sim.cfg.fluid, sim.summary
     lo, hi = (b * fl.rho_ref for b in run.density_band)
     p_lo = fl.p_ref + fl.c_s ** 2 * (s["rho_min"] - fl.rho_ref)
@@ -44,7 +53,24 @@ def check_state(sim, dt0):
                  or (run.pressure_band[0] <= p_lo and p_hi <= run.pressure_band[1]))
             and sim.dt > run.dt_collapse * dt0):
         return          # the reduction says all is well: no fields copied to the host
+    try:
+        _check_local_state(sim, dt0, lo, hi)
+        problem = None
+    except SimulationError as e:
+        problem = str(e)
+    comm = getattr(sim, "comm", None)
+    messages = comm.allgather(problem) if comm is not None else [problem]
+    problem = next((m for m in messages if m is not None), None)
+    if problem is not None:
+        raise SimulationError(problem)
+
+
+def _check_local_state(sim, dt0, lo, hi):
+    """The particle behind a failed global check, among this rank's particles."""
+    run, fl = sim.cfg.run, sim.cfg.fluid
     st, f = sim.state, sim.fields
+    if len(st.ids) == 0:
+        return
     where = f"t = {sim.t:.6g}, step {sim.step_count}"
     for name, arr in (("position", st.x), ("velocity", st.v), ("acceleration", sim.acc),
                       ("density", f["rho"]), ("smoothing length", st.H)):
@@ -126,8 +152,11 @@ class Runner:
         self.snaps = sorted(t for t in set(float(t) for t in cfg.run.snapshot_times)
                             if t > rs.get("t_snap_done", -math.inf))
         self.dt0 = rs.get("dt0", sim.dt)
-        self.series = SeriesWriter(out / "series.csv", cfg.run.series_interval,
-                                   append=runner_state is not None)
+        self.comm = sim.comm
+        self.root = self.comm.rank == 0
+        # other ranks compute the same rows (collectives) and write them nowhere
+        self.series = SeriesWriter(out / "series.csv" if self.root else os.devnull,
+                                   cfg.run.series_interval, append=runner_state is not None)
         if runner_state is not None:
             self.series.prev = rs["series_prev"]
             self.series.pending = rs["series_pending"]
@@ -141,14 +170,23 @@ class Runner:
 
     def checkpoint(self):
         write_checkpoint(self.out / CHECKPOINT, self.sim.checkpoint_state(), self.state(),
-                         self.cfg.to_toml())
+                         self.cfg.to_toml(), comm=self.comm)
 
     def _write_snapshot(self):
         """Snapshot plus its XDMF description (ParaView opens the .xmf directly)."""
         path = write_snapshot(self.out / snapshot_name(self.snap_index), self.sim)
-        write_snapshot_xdmf(path)
-        write_series_xdmf(self.out, sorted(self.out.glob("snapshot_*.h5")))
+        if self.root:
+            write_snapshot_xdmf(path)
+            write_series_xdmf(self.out, sorted(self.out.glob("snapshot_*.h5")))
         self.snap_index += 1
+
+    def _signal_seen(self):
+        """The signal any rank received (0: none): a collective decision under MPI."""
+        return self.comm.max(self._signal or 0) if self.comm.parallel else self._signal
+
+    def _checkpoint_due(self, last_ck):
+        due = time.perf_counter() - last_ck >= self.cfg.run.checkpoint_interval
+        return self.comm.bcast(due) if self.comm.parallel else due
 
     def _snapshot_due(self):
         while self.snaps and self.snaps[0] <= self.sim.t * (1.0 + 1e-12):
@@ -183,15 +221,16 @@ class Runner:
                 self.series.add(series_row(sim))
                 self._snapshot_due()
                 progress.update()
-                if self._signal is not None:
+                sig = self._signal_seen()
+                if sig:
+                    self._signal = sig
                     self.checkpoint()
                     self.series.fh.flush()
                     self.stream.write(f"sphles: signal {self._signal} at t = {sim.t:.6g}, "
                                       f"step {sim.step_count}: checkpoint written; continue "
                                       f"with `sphles run --resume {self.out}`\n")
                     raise Interrupted(self._signal)
-                if (cfg.run.checkpoint_interval > 0
-                        and time.perf_counter() - last_ck >= cfg.run.checkpoint_interval):
+                if cfg.run.checkpoint_interval > 0 and self._checkpoint_due(last_ck):
                     self.checkpoint()
                     last_ck = time.perf_counter()
                 if cfg.run.max_steps and sim.step_count >= cfg.run.max_steps:
@@ -223,25 +262,36 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
     ``checkpoint.h5`` into ``output_dir`` (default ``run.output_dir``).  Nothing is written
     before the configuration and the initial state have been built without error.
     Returns the Simulation."""
-    stream = sys.stdout if stream is None else stream
+    comm = world()
+    stream = _rank_stream(comm, stream)
     out = Path(output_dir if output_dir is not None else cfg.run.output_dir)
     check_output_dir(out, force)
     t_start = time.perf_counter()
     if sim is None:
         sim = make_simulation(cfg)
-    out.mkdir(parents=True, exist_ok=True)
-    for f in list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf")):
-        f.unlink()
-    if (out / "analysis").is_dir():
-        shutil.rmtree(out / "analysis")   # analysis of the run being replaced
-    (out / CHECKPOINT).unlink(missing_ok=True)
-    write_text_atomic(out / "config.toml", cfg.to_toml())
-    stream.write(f"sphles: {cfg.case.name}, N = {sim.n}, kernel {cfg.scheme.kernel}, "
+    if comm.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        for f in list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf")):
+            f.unlink()
+        if (out / "analysis").is_dir():
+            shutil.rmtree(out / "analysis")   # analysis of the run being replaced
+        (out / CHECKPOINT).unlink(missing_ok=True)
+        write_text_atomic(out / "config.toml", cfg.to_toml())
+    comm.barrier()
+    ranks = f", {comm.size} MPI ranks" if comm.parallel else ""
+    stream.write(f"sphles: {cfg.case.name}, N = {sim.n}{ranks}, kernel {cfg.scheme.kernel}, "
                  f"N_ngb = {cfg.scheme.n_ngb:g}, t_end = {cfg.run.t_end:g}, output {out}\n")
     Runner(cfg, out, sim, stream).run(fresh=True)
     stream.write(f"done: {sim.step_count} steps in {time.perf_counter() - t_start:.1f} s "
                  f"wall; series {out / 'series.csv'}\n")
     return sim
+
+
+def _rank_stream(comm, stream):
+    """Rank 0 prints (to ``stream``, default stdout); the other ranks' output goes nowhere."""
+    if comm.rank != 0:
+        return open(os.devnull, "w")
+    return sys.stdout if stream is None else stream
 
 
 def make_simulation(cfg: Config) -> Simulation:
@@ -270,24 +320,28 @@ def _initial(cfg, state, t0):
 def resume(run_dir, overrides=(), stream=None):
     """Continue the run in ``run_dir`` from its checkpoint (bit for bit the same as an
     uninterrupted run).  ``overrides`` may change e.g. run.t_end."""
-    stream = sys.stdout if stream is None else stream
+    comm = world()
+    stream = _rank_stream(comm, stream)
     out = Path(run_dir)
     ck_path = out / CHECKPOINT
     if not ck_path.exists():
         raise ConfigError(f"{out}: no {CHECKPOINT} to resume from")
     try:
-        sim_state, runner_state, cfg_text = read_checkpoint(ck_path)
+        sim_state, runner_state, cfg_text = read_checkpoint(ck_path, (comm.rank, comm.size))
     except SnapshotError as e:
         raise ConfigError(str(e)) from None
     cfg_file = out / "config.toml"
     cfg = load_config(cfg_file, overrides)
-    sim = Simulation.from_checkpoint(cfg, sim_state)
-    if sim.t >= cfg.run.t_end * (1.0 - 1e-12):
+    if sim_state["t"] >= cfg.run.t_end * (1.0 - 1e-12):
         raise ConfigError(f"{out}: the run already reached run.t_end = {cfg.run.t_end:g}; "
                           f"pass --set run.t_end=... to extend it")
-    _truncate_series(out / "series.csv", sim.step_count)
-    if overrides:
-        write_text_atomic(cfg_file, cfg.to_toml())
+    sim = Simulation.from_checkpoint(cfg, sim_state)
+    comm.barrier()          # every rank has read the files before rank 0 rewrites them
+    if comm.rank == 0:
+        _truncate_series(out / "series.csv", sim.step_count)
+        if overrides:
+            write_text_atomic(cfg_file, cfg.to_toml())
+    comm.barrier()
     stream.write(f"sphles: resuming {out} at t = {sim.t:.6g}, step {sim.step_count}\n")
     t_start = time.perf_counter()
     Runner(cfg, out, sim, stream, runner_state).run(fresh=False)

@@ -1,6 +1,8 @@
 """Volume-averaged energy and dissipation (paper section 4; docs/method.md section 8)."""
 import numpy as np
 
+from ..parallel import Serial, global_median
+
 
 def kinetic_energy(m, v, box_volume):
     """e_v = (1/V_box) sum_i m_i |v_i|^2 / 2."""
@@ -30,5 +32,5 @@ def series_row(sim):
         # energy budget (docs/diagnostics.md): barotropic internal energy, total, the
         # particles' volume against the box, and the face closure error
         "e_int": e_int, "e_tot": e_v + e_int, "volume_ratio": s["volume"] / V,
-        "closure_median": float(np.median(closure)), "closure_max": s["closure_max"],
+        "closure_median": global_median(getattr(sim, "comm", Serial()), closure), "closure_max": s["closure_max"],
     }

@@ -1,4 +1,9 @@
-"""Checkpoints: one HDF5 file with all the state needed to continue a run bit for bit."""
+"""Checkpoints: one HDF5 file with all the state needed to continue a run bit for bit.
+
+Under MPI every rank passes its own particles and rank 0 writes them, rank after rank, in
+gathered chunks; a run on any number of ranks (or one process) reads its share of the rows
+back (``read_checkpoint(path, part=(rank, size))``) and rebuilds the decomposition itself.
+"""
 import json
 from pathlib import Path
 
@@ -7,6 +12,7 @@ import numpy as np
 
 from ..scheme import CHECKPOINT_FIELDS
 from .atomic import atomic_path
+from .gather import SERIAL, gather_chunks, rank_offset
 from .snapshots import SnapshotError
 
 FORMAT = "sphles-checkpoint-1"
@@ -19,27 +25,48 @@ LATER_FIELDS = ("ngb_factor",)
 SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
 
 
-def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str):
-    """Write ``Simulation.checkpoint_state()`` plus the runner's bookkeeping atomically."""
+def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str,
+                     comm=SERIAL):
+    """Write ``Simulation.checkpoint_state()`` plus the runner's bookkeeping atomically
+    (collective under MPI: each rank passes its particles, in rank order in the file)."""
+    per_particle = {k: np.asarray(sim_state[k]) for k in CHECKPOINT_FIELDS + OPTIONAL_ARRAYS
+                    if sim_state.get(k) is not None}
+    # a rank that has no list state while others have (never, in practice) drops it for all
+    have = comm.allgather(sorted(per_particle))
+    common = set.intersection(*(set(h) for h in have))
+    per_particle = {k: a for k, a in per_particle.items() if k in common}
+    offset, n = rank_offset(comm, len(per_particle["x"]))
+    rows = offset + np.arange(len(per_particle["x"]))
+    if comm.rank != 0:
+        gather_chunks(comm, rows, per_particle, n, None)
+        return Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h:
             h.attrs["format"] = FORMAT
             h.attrs["config"] = config_toml
             h.attrs["runner"] = json.dumps(runner_state)
             h.attrs["backend"] = sim_state.get("backend", "cpu")
+            h.attrs["ranks"] = comm.size
             for k in SCALARS:
                 h.attrs[k] = sim_state[k]
-            for k in ARRAYS:
-                h[k] = np.asarray(sim_state[k])
-            for k in OPTIONAL_ARRAYS:
-                if sim_state.get(k) is not None:
-                    h[k] = np.asarray(sim_state[k])
+            h["box"] = np.asarray(sim_state["box"])
+            for k, a in per_particle.items():
+                h.create_dataset(k, shape=(n,) + a.shape[1:], dtype=a.dtype)
+
+            def write_block(a, b, block):
+                for k, v in block.items():
+                    h[k][a:b] = v
+
+            gather_chunks(comm, rows, per_particle, n, write_block)
     return Path(path)
 
 
-def read_checkpoint(path):
+def read_checkpoint(path, part=(0, 1)):
     """(sim_state, runner_state, config_toml) of a checkpoint; SnapshotError if the file is
-    missing, truncated or not a sphles checkpoint."""
+    missing, truncated or not a sphles checkpoint.  ``part = (rank, size)``: only that
+    rank's share of the particle rows (``integrate.rank_rows``); ``sim_state["n_total"]``
+    is the particle count of the file."""
+    rank, size = part
     path = Path(path)
     try:
         h = h5py.File(path, "r")
@@ -51,8 +78,12 @@ def read_checkpoint(path):
         try:
             # fields added to the scheme later than a checkpoint was written start from
             # their allocation value
-            st = {k: h[k][()] for k in ARRAYS if k in h or k not in LATER_FIELDS}
-            st.update({k: h[k][()] for k in OPTIONAL_ARRAYS if k in h})
+            n = h["x"].shape[0]
+            a, b = n * rank // size, n * (rank + 1) // size
+            st = {k: h[k][a:b] for k in CHECKPOINT_FIELDS if k in h or k not in LATER_FIELDS}
+            st["box"] = h["box"][()]
+            st.update({k: h[k][a:b] for k in OPTIONAL_ARRAYS if k in h})
+            st["n_total"] = n
             st["backend"] = str(h.attrs.get("backend", "cpu"))
             for k in SCALARS:
                 st[k] = h.attrs[k].item() if hasattr(h.attrs[k], "item") else h.attrs[k]

@@ -6,7 +6,8 @@ MassTable, NumFilesPerSnapshot, Redshift, Flag_DoublePrecision, plus sphles' own
 Masses, Density, SmoothingLength (the kernel support radius H, as in GIZMO), ParticleIDs,
 Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient:
 every field of the scheme's registry (``scheme.FIELDS``) that names a dataset.  Particles are
-written in ParticleIDs order.
+written in ParticleIDs order; a run on several MPI ranks writes the same file (rank 0, in
+gathered chunks: :mod:`sphles.io.gather`).
 """
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..scheme import FIELDS
 from .atomic import atomic_path
+from .gather import SERIAL, gather_chunks, id_rows
 
 REQUIRED = ("Coordinates", "Velocities", "Masses")
 
@@ -24,13 +26,16 @@ class SnapshotError(ValueError):
 
 
 def write_snapshot(path, sim):
-    """Write the simulation's current state to ``path`` atomically."""
+    """Write the simulation's current state to ``path`` atomically (collective under MPI:
+    every rank calls it, rank 0 writes)."""
+    comm = getattr(sim, "comm", SERIAL)
     names = [fd.name for fd in FIELDS if fd.snapshot is not None]
     arrays = dict(zip(names, sim.host(*names)))
-    order = np.argsort(arrays["ids"], kind="stable")
+    rows, n = id_rows(comm, arrays["ids"])
+    if comm.rank != 0:
+        gather_chunks(comm, rows, arrays, n, None)
+        return Path(path)
     fl = sim.cfg.fluid
-    p = fl.p_ref + fl.c_s ** 2 * (arrays["rho"] - fl.rho_ref)
-    n = len(order)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h:
             hd = h.create_group("Header")
@@ -47,16 +52,21 @@ def write_snapshot(path, sim):
             hd.attrs["Flag_DoublePrecision"] = int(arrays["x"].dtype == np.float64)
             hd.attrs["Step"] = int(sim.step_count)
             g = h.create_group("PartType0")
-            for fd in FIELDS:
-                if fd.snapshot is None:
-                    continue
-                a = arrays[fd.name][order]
-                if fd.name == "ids":
-                    a = a.astype(np.uint64)
-                elif fd.components == 9:
-                    a = a.reshape(n, 3, 3)
-                g[fd.snapshot] = a
-            g["Pressure"] = p[order]
+            shown = [fd for fd in FIELDS if fd.snapshot is not None]
+            for fd in shown:
+                a = arrays[fd.name]
+                shape = (n, 3, 3) if fd.components == 9 else (n,) + a.shape[1:]
+                g.create_dataset(fd.snapshot, shape=shape,
+                                 dtype=np.uint64 if fd.name == "ids" else a.dtype)
+            g.create_dataset("Pressure", shape=(n,), dtype=arrays["rho"].dtype)
+
+            def write_block(a, b, block):
+                for fd in shown:
+                    v = block[fd.name]
+                    g[fd.snapshot][a:b] = v.reshape(b - a, 3, 3) if fd.components == 9 else v
+                g["Pressure"][a:b] = fl.p_ref + fl.c_s ** 2 * (block["rho"] - fl.rho_ref)
+
+            gather_chunks(comm, rows, arrays, n, write_block)
     return Path(path)
 
 

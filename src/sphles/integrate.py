@@ -15,9 +15,9 @@ import numpy as np
 
 from .backends import backend_class
 from .backends.base import NeighbourRadiusError
-from .cases import make_initial_state
+from .cases import make_initial_state, particle_count
 from .config import Config, ConfigError
-from .parallel import world
+from .parallel import threads_per_rank, world
 from .physics.flux import FRAME_EULERIAN
 from .scheme import (CHECKPOINT_FIELDS, fields_with_role, lattice_smoothing_length,
                      make_params)
@@ -50,7 +50,14 @@ class Simulation:
         self.cfg = cfg
         self.dtype = DTYPES[cfg.run.precision]
         self.comm = comm = world()
-        st = make_initial_state(cfg) if state is None else state
+        if state is None and comm.parallel:
+            # each rank builds only its share of the lattice (the same rows of the same
+            # state); an impossible configuration is refused on every rank alike
+            _n_total = particle_count(cfg)
+            st = _collective(comm, make_initial_state, cfg,
+                             rank_rows(_n_total, comm.rank, comm.size))
+        else:
+            st = make_initial_state(cfg) if state is None else state
         self.box = np.asarray(st.box, dtype=np.float64)
         self.sfs_model = get_model(cfg.sfs.model)
         self.params = make_params(cfg, self.sfs_model)
@@ -74,7 +81,8 @@ class Simulation:
             n_local = len(arrays["x"])
             self.backend = DistributedCPUBackend(
                 self.params, self.box, n_local, self.dtype, cfg.scheme.neighbour_skin,
-                sfs_function=sfs_fn, threads=cfg.run.threads, comm=comm, n_total=n_total)
+                sfs_function=sfs_fn, threads=threads_per_rank(cfg.run.threads, comm),
+                comm=comm, n_total=n_total)
         else:
             cls = backend_class(cfg.run.backend)
             self.backend = cls(self.params, self.box, st.n, self.dtype,
@@ -252,6 +260,19 @@ class Simulation:
         self.last_dt = dt
         self._summarise()
         return dt
+
+
+def _collective(comm, fn, *args):
+    """fn(*args) on every rank; if it raised a ConfigError on any rank, raise the first
+    one's on all (before any rank enters a collective the others would not reach)."""
+    try:
+        out, err = fn(*args), None
+    except ConfigError as e:
+        out, err = None, str(e)
+    first = next((e for e in comm.allgather(err) if e is not None), None)
+    if first is not None:
+        raise ConfigError(first)
+    return out
 
 
 def rank_rows(n, rank, size):

@@ -120,6 +120,18 @@ class Ranks(Serial):
         return out
 
 
+def threads_per_rank(threads, comm):
+    """``run.threads`` for this rank: as given, or for 0 (all cores) the cores of this node
+    shared among the ranks on it (MPICH's MPI_LOCALNRANKS, Open MPI's local size; else all
+    ranks), so that ranks do not oversubscribe the cores."""
+    if threads or not comm.parallel:
+        return threads
+    local = (os.environ.get("MPI_LOCALNRANKS") or os.environ.get("OMPI_COMM_WORLD_LOCAL_SIZE")
+             or str(comm.size))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // max(1, int(local)))
+
+
 _WORLD = None
 
 

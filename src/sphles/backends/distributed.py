@@ -74,8 +74,10 @@ class DistributedCPUBackend(CPUBackend):
         self._send = np.zeros(0, dtype=np.int64)
         self._send_counts = np.zeros(comm.size, dtype=np.int64)
         self._stale_names = set()
-        #: halo statistics: bytes sent for refreshes and builds, refreshes, builds
+        #: halo statistics: bytes this rank sent in ghost refreshes, in builds (migration and
+        #: the ghost set), and the number of refreshes
         self.halo_bytes = 0
+        self.build_bytes = 0
         self.halo_refreshes = 0
 
     # -- collective decisions ----------------------------------------------------------------
@@ -138,7 +140,8 @@ class DistributedCPUBackend(CPUBackend):
         arrays.update(carry or {})
         for k, a in arrays.items():
             moved[k], _ = comm.exchange(a[order], send_counts)
-            self.halo_bytes += a.nbytes
+            # bytes that leave this rank (the rows it keeps are copied locally)
+            self.build_bytes += a.nbytes // max(len(a), 1) * int(len(a) - send_counts[comm.rank])
         o = len(moved["x"])
         perm, key = morton_order(moved["x"], moved["ids"], self.box_array, hmax)
         moved = {k: np.ascontiguousarray(a[perm]) for k, a in moved.items()}
@@ -160,7 +163,7 @@ class DistributedCPUBackend(CPUBackend):
         gx, _ = comm.exchange(x[self._send], self._send_counts)
         gids, _ = comm.exchange(moved["ids"][self._send], self._send_counts)
         gR, _ = comm.exchange(moved["R"][self._send], self._send_counts)
-        self.halo_bytes += (x.itemsize * 4 + 8) * len(self._send)
+        self.build_bytes += (x.itemsize * 4 + 8) * len(self._send)
         g = len(gx)
         # 4. arrays: owned (migrated) then ghosts
         f = {}

@@ -5,6 +5,10 @@
   thin periodic third dimension.
 - ``sound_wave``: a small-amplitude plane sound wave travelling in +x (thin y, z).
 - ``uniform``: uniform density, at rest (plus ``velocity_offset``).
+
+Every case can build a share of its particles alone (``rows = (a, b)``: the particles with
+lattice ids a..b-1, jitter included, identical to those rows of the whole state), so that
+MPI ranks never build the whole state.
 """
 import math
 
@@ -15,27 +19,36 @@ from ..physics.eos import barotropic_density
 from ..state import ParticleState
 
 
-def lattice(counts, spacing, rng=None, jitter=0.0):
-    """Cell-centred lattice positions ((i + 1/2) dx per axis) and their integer ids."""
-    axes = [(np.arange(c) + 0.5) * s for c, s in zip(counts, spacing)]
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    x = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+def lattice(counts, spacing, rng=None, jitter=0.0, rows=None):
+    """Cell-centred lattice positions ((i + 1/2) dx per axis) and their integer ids (row-major
+    lattice index); ``rows = (a, b)``: only ids a..b-1."""
+    a, b = (0, int(np.prod(counts))) if rows is None else rows
+    ids = np.arange(a, b, dtype=np.int64)
+    idx = np.unravel_index(ids, tuple(int(c) for c in counts))
+    x = np.stack([(i + 0.5) * s for i, s in zip(idx, spacing)], axis=1).astype(np.float64)
     if jitter > 0.0:
-        x += (rng.random(x.shape) - 0.5) * jitter * np.asarray(spacing)
-    return x, np.arange(x.shape[0], dtype=np.int64)
+        x += (uniform_rows(rng, x.shape, a) - 0.5) * jitter * np.asarray(spacing)
+    return x, ids
 
 
-def _finish(x, v, rho, cell_volume, box, offset):
+def uniform_rows(rng, shape, first_row):
+    """Rows first_row.. of ``rng.random((N, 3))`` without drawing the rows before them
+    (the generator is advanced: one 64-bit draw per double)."""
+    if first_row:
+        rng.bit_generator.advance(int(first_row) * int(np.prod(shape[1:])))
+    return rng.random(shape)
+
+
+def _finish(x, v, rho, cell_volume, box, offset, ids):
     box = np.asarray(box, dtype=np.float64)
     x = np.mod(x, box)
     v = v + np.asarray(offset, dtype=np.float64)[None, :]
     m = rho * cell_volume
     H = np.zeros(x.shape[0])
-    return ParticleState(np.ascontiguousarray(x), np.ascontiguousarray(v), m, H,
-                         np.arange(x.shape[0], dtype=np.int64), box)
+    return ParticleState(np.ascontiguousarray(x), np.ascontiguousarray(v), m, H, ids, box)
 
 
-def taylor_green(cfg):
+def taylor_green(cfg, rows=None):
     """3-D TGV: v = V0 (sin x cos y cos z, -cos x sin y cos z, 0) on [0, 2 pi)^3,
     p = p_ref + rho_ref V0^2/16 (cos 2x + cos 2y)(cos 2z + 2), rho from the EOS."""
     c, f = cfg.case, cfg.fluid
@@ -43,38 +56,45 @@ def taylor_green(cfg):
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
-    x0, _ = lattice((n, n, n), (dx, dx, dx))
+    x0, ids = lattice((n, n, n), (dx, dx, dx), rows=rows)
     X, Y, Z = x0[:, 0], x0[:, 1], x0[:, 2]
     V0 = c.velocity
     v = np.stack([V0 * np.sin(X) * np.cos(Y) * np.cos(Z),
                   -V0 * np.cos(X) * np.sin(Y) * np.cos(Z),
                   np.zeros_like(X)], axis=1)
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 16.0
-                       * (np.cos(2 * X) + np.cos(2 * Y)) * (np.cos(2 * Z) + 2.0))
-    x = x0 + ((rng.random(x0.shape) - 0.5) * c.jitter * dx if c.jitter > 0 else 0.0)
-    return _finish(x, v, rho, dx ** 3, (L, L, L), c.velocity_offset)
+                       * (np.cos(2 * X) + np.cos(2 * Y)) * (np.cos(2 * Z) + 2.0),
+                       6.0 * f.rho_ref * V0 ** 2 / 16.0)
+    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
+              if c.jitter > 0 else 0.0)
+    return _finish(x, v, rho, dx ** 3, (L, L, L), c.velocity_offset, ids)
 
 
-def _tgv_density(cfg, dp):
-    """rho of the pressure perturbation dp from the barotropic EOS; ConfigError if that
-    density is not positive (where c_s^2 < |dp| / rho_ref): such a run cannot start.  (A
-    positive density outside run.density_band stops the run after its first step.)"""
+def _tgv_density(cfg, dp, dp_max):
+    """rho of the pressure perturbation dp from the barotropic EOS; ConfigError if the
+    density of the field's extreme -dp_max (|dp| <= dp_max everywhere, reached on the
+    lattice's scale) is not positive (where c_s^2 < dp_max / rho_ref): such a run cannot
+    start.  Judged from dp_max, not from the particles at hand, so every share of the
+    particles (MPI ranks) decides alike.  (A positive density outside run.density_band
+    stops the run after its first step.)"""
     f = cfg.fluid
     if cfg.case.initial_pressure == "uniform":
         return np.full(dp.shape, f.rho_ref)
     rho = barotropic_density(f.p_ref + dp, f.rho_ref, f.p_ref, f.c_s)
-    if not (np.all(np.isfinite(rho)) and rho.min() > 0.0):
-        need = math.sqrt(float(np.max(np.abs(dp))) / f.rho_ref)
+    lo, hi = (float(barotropic_density(f.p_ref + s * dp_max, f.rho_ref, f.p_ref, f.c_s))
+              for s in (-1.0, 1.0))
+    if not (math.isfinite(lo) and lo > 0.0):
+        need = math.sqrt(dp_max / f.rho_ref)
         raise ConfigError(
             f"initial state: the Taylor-Green pressure field (|p - p_ref| up to "
-            f"{np.max(np.abs(dp)):.4g}) gives, with fluid.c_s = {f.c_s:g}, densities from "
-            f"{rho.min():.4g} to {rho.max():.4g} (rho = rho_ref + (p - p_ref)/c_s^2); "
+            f"{dp_max:.4g}) gives, with fluid.c_s = {f.c_s:g}, densities from "
+            f"{lo:.4g} to {hi:.4g} (rho = rho_ref + (p - p_ref)/c_s^2); "
             f"positive densities need fluid.c_s > {need:.3g} (well above it for a weakly "
             f"compressible run), or case.initial_pressure = \"uniform\"")
     return rho
 
 
-def taylor_green_2d(cfg):
+def taylor_green_2d(cfg, rows=None):
     """2-D TGV: v = V0 (sin x cos y, -cos x sin y, 0), p = p_ref + rho V0^2/4 (cos 2x + cos 2y)
     on [0, 2 pi)^2 x [0, layers dx).  Exact solution of the Navier-Stokes equations with
     amplitude exp(-2 nu t) (k = 1), so the kinetic energy decays as exp(-4 nu t)."""
@@ -83,49 +103,60 @@ def taylor_green_2d(cfg):
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
-    x0, _ = lattice((n, n, c.layers), (dx, dx, dx))
+    x0, ids = lattice((n, n, c.layers), (dx, dx, dx), rows=rows)
     X, Y = x0[:, 0], x0[:, 1]
     V0 = c.velocity
     v = np.stack([V0 * np.sin(X) * np.cos(Y), -V0 * np.cos(X) * np.sin(Y), np.zeros_like(X)],
                  axis=1)
-    rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 4.0 * (np.cos(2 * X) + np.cos(2 * Y)))
-    x = x0 + ((rng.random(x0.shape) - 0.5) * c.jitter * dx if c.jitter > 0 else 0.0)
-    return _finish(x, v, rho, dx ** 3, (L, L, c.layers * dx), c.velocity_offset)
+    rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 4.0 * (np.cos(2 * X) + np.cos(2 * Y)),
+                       2.0 * f.rho_ref * V0 ** 2 / 4.0)
+    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
+              if c.jitter > 0 else 0.0)
+    return _finish(x, v, rho, dx ** 3, (L, L, c.layers * dx), c.velocity_offset, ids)
 
 
-def sound_wave(cfg):
+def sound_wave(cfg, rows=None):
     """Right-going plane sound wave on [0, 1) x thin y, z: rho = rho_ref (1 + A sin 2 pi x),
     v_x = c_s A sin 2 pi x (linear acoustics of the barotropic EOS)."""
     c, f = cfg.case, cfg.fluid
     n = c.n
     dx = 1.0 / n
     rng = np.random.default_rng(c.seed)
-    x0, _ = lattice((n, c.layers, c.layers), (dx, dx, dx))
+    x0, ids = lattice((n, c.layers, c.layers), (dx, dx, dx), rows=rows)
     s = np.sin(2.0 * math.pi * x0[:, 0])
     A = c.amplitude
     rho = f.rho_ref * (1.0 + A * s)
     v = np.zeros_like(x0)
     v[:, 0] = f.c_s * A * s
-    x = x0 + ((rng.random(x0.shape) - 0.5) * c.jitter * dx if c.jitter > 0 else 0.0)
-    return _finish(x, v, rho, dx ** 3, (1.0, c.layers * dx, c.layers * dx), c.velocity_offset)
+    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
+              if c.jitter > 0 else 0.0)
+    return _finish(x, v, rho, dx ** 3, (1.0, c.layers * dx, c.layers * dx), c.velocity_offset,
+                   ids)
 
 
-def uniform(cfg):
+def uniform(cfg, rows=None):
     """Uniform density rho_ref at rest on [0, 2 pi)^3 (plus velocity_offset)."""
     c, f = cfg.case, cfg.fluid
     n = c.n
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
-    x, _ = lattice((n, n, n), (dx, dx, dx), rng, c.jitter)
+    x, ids = lattice((n, n, n), (dx, dx, dx), rng, c.jitter, rows=rows)
     return _finish(x, np.zeros_like(x), np.full(x.shape[0], f.rho_ref), dx ** 3, (L, L, L),
-                   c.velocity_offset)
+                   c.velocity_offset, ids)
 
 
 CASES = {"taylor_green": taylor_green, "taylor_green_2d": taylor_green_2d,
          "sound_wave": sound_wave, "uniform": uniform}
 
 
-def make_initial_state(cfg):
-    """The initial particles of ``cfg.case.name``."""
-    return CASES[cfg.case.name](cfg)
+def particle_count(cfg):
+    """Number of particles of the lattice case ``cfg.case.name``."""
+    c = cfg.case
+    return {"taylor_green": c.n ** 3, "taylor_green_2d": c.n * c.n * c.layers,
+            "sound_wave": c.n * c.layers * c.layers, "uniform": c.n ** 3}[c.name]
+
+
+def make_initial_state(cfg, rows=None):
+    """The initial particles of ``cfg.case.name`` (``rows = (a, b)``: ids a..b-1 only)."""
+    return CASES[cfg.case.name](cfg, rows)

@@ -29,8 +29,12 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
                      comm=SERIAL):
     """Write ``Simulation.checkpoint_state()`` plus the runner's bookkeeping atomically
     (collective under MPI: each rank passes its particles, in rank order in the file)."""
-    per_particle = {k: np.asarray(sim_state[k]) for k in CHECKPOINT_FIELDS + OPTIONAL_ARRAYS
-                    if sim_state.get(k) is not None}
+    n_local = len(sim_state["x"])
+    arrays = {k: np.asarray(sim_state[k]) for k in CHECKPOINT_FIELDS + OPTIONAL_ARRAYS
+              if sim_state.get(k) is not None}
+    # the build state of a backend may be one value (the CUDA grid's radius): written whole
+    whole = {k: a for k, a in arrays.items() if a.ndim == 0 or a.shape[0] != n_local}
+    per_particle = {k: a for k, a in arrays.items() if k not in whole}
     # a rank that has no list state while others have (never, in practice) drops it for all
     have = comm.allgather(sorted(per_particle))
     common = set.intersection(*(set(h) for h in have))
@@ -50,6 +54,8 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
             for k in SCALARS:
                 h.attrs[k] = sim_state[k]
             h["box"] = np.asarray(sim_state["box"])
+            for k, a in whole.items():
+                h[k] = a
             for k, a in per_particle.items():
                 h.create_dataset(k, shape=(n,) + a.shape[1:], dtype=a.dtype)
 
@@ -82,7 +88,8 @@ def read_checkpoint(path, part=(0, 1)):
             a, b = n * rank // size, n * (rank + 1) // size
             st = {k: h[k][a:b] for k in CHECKPOINT_FIELDS if k in h or k not in LATER_FIELDS}
             st["box"] = h["box"][()]
-            st.update({k: h[k][a:b] for k in OPTIONAL_ARRAYS if k in h})
+            st.update({k: h[k][a:b] if h[k].shape[0] == n else h[k][()]
+                       for k in OPTIONAL_ARRAYS if k in h})
             st["n_total"] = n
             st["backend"] = str(h.attrs.get("backend", "cpu"))
             for k in SCALARS:

@@ -137,11 +137,15 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                     continue
                 Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs,
                                 prm.rho_ref, prm.p_ref, prm.c_s)
-                if ids[j] < idi:    # a ghost of lower id: its order, and i's side negated
-                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(-dx, -dy, -dz, r2, Sj, Si, prm)
-                    Fm, Fx, Fy, Fz, Ax, Ay, Az = -Fm, -Fx, -Fy, -Fz, -Ax, -Ay, -Az
+                # operands in id order (a ghost of lower id: its order, i's side negated);
+                # one call site, so the flux is inlined once
+                if ids[j] < idi:
+                    Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
                 else:
-                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                    Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
+                Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
+                Fm, Fx, Fy, Fz = sgn * Fm, sgn * Fx, sgn * Fy, sgn * Fz
+                Ax, Ay, Az = sgn * Ax, sgn * Ay, sgn * Az
                 A = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
                 fx += Fx
                 fy += Fy

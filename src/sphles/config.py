@@ -178,7 +178,8 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "progress_interval": Option(float, 10.0, "seconds between progress lines (0: every "
                                     "step)", lo=0.0),
         "max_steps": Option(int, 0, "stop after this many steps (0: no limit)", lo=0),
-        "threads": Option(int, 0, "CPU threads (0: all available)", lo=0),
+        "threads": Option(int, 0, "CPU threads (0: all available; under MPI: the node's "
+                                  "cores shared among its ranks)", lo=0),
         "checkpoint_interval": Option(float, 1800.0, "wall-clock seconds between checkpoints "
                                       "(0: only at the end and on SIGTERM/SIGINT)", lo=0.0),
         "density_band": Option(list, [0.5, 2.0], "stop the run if a density leaves "

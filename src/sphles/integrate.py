@@ -115,7 +115,7 @@ class Simulation:
     @property
     def n(self):
         """Number of particles (of all ranks)."""
-        return self.backend.n
+        return getattr(self.backend, "n_total", self.backend.n)
 
     @property
     def n_local(self):

@@ -59,19 +59,71 @@ def neighbour_cells(cells, ncell, reach):
     return flat.reshape(len(c), -1)
 
 
-class DistributedCPUBackend(CPUBackend):
-    """:class:`CPUBackend` on this rank's particles plus ghost copies (module docstring)."""
+class Layout:
+    """The decomposition of one list build: the cell grid of the global search radius
+    ``hmax`` and the Morton-bucket ranges of the ranks."""
 
-    name = "cpu"
+    def __init__(self, comm, box, hmax, x):
+        """Cut the Morton buckets of the grid into equal-count ranges (collective)."""
+        if 2.0 * hmax >= box.min():
+            raise NeighbourRadiusError(hmax, box.min())
+        self.box, self.hmax = box, hmax
+        self.ncell, self.reach = nb.cell_layout(box, hmax)
+        total = int(np.prod(self.ncell))
+        self.shift = max(0, int(total - 1).bit_length() - BUCKET_BITS)
+        self.rank_of_cell = nb.morton_cell_rank(self.ncell)
+        bucket = self.rank_of_cell[self.cells(x)] >> self.shift
+        counts = comm.sum_array(np.bincount(bucket, minlength=((total - 1) >> self.shift) + 1))
+        cum = np.cumsum(counts)
+        targets = (np.arange(1, comm.size) * int(cum[-1])) // comm.size
+        self.bounds = np.searchsorted(cum, targets, side="right")
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
-                 n_total=None):
-        super().__init__(params, box, n, dtype, skin, sfs_function, threads)
+    def cells(self, x):
+        return nb.cell_indices(x, self.box.astype(x.dtype), self.ncell)
+
+    def owner(self, cells):
+        """Rank owning each (flat) cell."""
+        return np.searchsorted(self.bounds, self.rank_of_cell[cells] >> self.shift,
+                               side="right")
+
+    def ghost_sends(self, comm, x):
+        """(indices, counts per destination rank) of this rank's particles (positions x)
+        that lie in cells within the search reach of another rank's cells."""
+        cid = self.cells(x)
+        cells, inv = np.unique(cid, return_inverse=True)
+        near = self.owner(neighbour_cells(cells, self.ncell, self.reach))
+        send = [np.zeros(0, dtype=np.int64) if r == comm.rank
+                else np.nonzero((near == r).any(axis=1)[inv])[0] for r in range(comm.size)]
+        return (np.concatenate(send).astype(np.int64),
+                np.array([len(q) for q in send], dtype=np.int64))
+
+
+def migrate(comm, layout, arrays):
+    """Send every particle (rows of the arrays in ``arrays``, which include 'x' and 'ids')
+    to the rank owning its cell; returns the arrays of the particles now owned, sorted
+    along the Morton curve, by id within a cell, and the bytes this rank sent."""
+    dest = layout.owner(layout.cells(arrays["x"]))
+    order = np.argsort(dest, kind="stable")
+    counts = np.bincount(dest, minlength=comm.size)
+    moved, sent = {}, 0
+    for k, a in arrays.items():
+        moved[k], _ = comm.exchange(a[order], counts)
+        # bytes that leave this rank (the rows it keeps are copied locally)
+        sent += a.nbytes // max(len(a), 1) * int(len(a) - counts[comm.rank])
+    perm, _ = morton_order(moved["x"], moved["ids"], layout.box, layout.hmax)
+    return {k: np.ascontiguousarray(a[perm]) for k, a in moved.items()}, sent
+
+
+class HaloExchange:
+    """What the distributed backends share: collective decisions, the ghost bookkeeping
+    (which fields are stale in the ghost copies) and the refresh protocol; the backend
+    supplies ``_ghost_rows(names)`` (the packed rows it sends) and ``_set_ghosts(names,
+    recv)``."""
+
+    def _init_halo(self, comm, n_total):
         self.comm = comm
-        self.n_own = int(n)
-        self.n = int(n_total)
+        self.n_total = int(n_total)
         self.n_ghost = 0
-        self._send = np.zeros(0, dtype=np.int64)
         self._send_counts = np.zeros(comm.size, dtype=np.int64)
         self._stale_names = set()
         #: halo statistics: bytes this rank sent in ghost refreshes, in builds (migration and
@@ -80,7 +132,6 @@ class DistributedCPUBackend(CPUBackend):
         self.build_bytes = 0
         self.halo_refreshes = 0
 
-    # -- collective decisions ----------------------------------------------------------------
     def _max(self, value):
         return self.comm.max(value)
 
@@ -90,8 +141,8 @@ class DistributedCPUBackend(CPUBackend):
     def _first_problem(self, problem):
         return next((p for p in self.comm.allgather(problem) if p is not None), None)
 
-    def summary(self):
-        sums, mins, maxs = self._summary_chunks()
+    def _combine_ranks(self, sums, mins, maxs):
+        """Per-chunk partial reductions of this rank -> the global summary (rank order)."""
         s = np.zeros(sums.shape[1])
         for row in sums:
             s += row
@@ -100,72 +151,95 @@ class DistributedCPUBackend(CPUBackend):
                                     np.array([r[1] for r in rows]),
                                     np.array([r[2] for r in rows]))
 
+    def _decompose(self, R, x, ids, arrays):
+        """Layout for the global max of R, migration of ``arrays`` (and R), ghost sends and
+        the ghosts' positions, ids and radii.  Returns (layout, moved, gx, gids, gR)."""
+        layout = Layout(self.comm, self.box_array, self.comm.max(float(R.max(initial=0.0))), x)
+        arrays = dict(arrays, x=x, ids=ids, R=np.asarray(R))
+        moved, sent = migrate(self.comm, layout, arrays)
+        self.build_bytes += sent
+        self._send, self._send_counts = layout.ghost_sends(self.comm, moved["x"])
+        s = self._send
+        gx, _ = self.comm.exchange(moved["x"][s], self._send_counts)
+        gids, _ = self.comm.exchange(moved["ids"][s], self._send_counts)
+        gR, _ = self.comm.exchange(moved["R"][s], self._send_counts)
+        self.build_bytes += (moved["x"].itemsize * 4 + 8) * len(s)
+        self.n_ghost = len(gx)
+        self._stale_names = {fd.name for fd in FIELDS} - {"x", "ids"}
+        return layout, moved, gx, gids, gR
+
+    @staticmethod
+    def _names(names, velocity, mass):
+        sub = {"velocity": velocity, "mass": mass}
+        return [sub.get(k, k) for k in names]
+
+    def _refresh(self, pass_name, velocity="v", mass="m"):
+        """Bring the ghosts' copies of what ``pass_name`` reads of neighbours up to date."""
+        names = [k for k in self._names(_PASS[pass_name].neighbour_reads, velocity, mass)
+                 if k in self._stale_names]
+        if not names:
+            return
+        t0 = time.perf_counter()
+        buf = self._ghost_rows(names)
+        recv, _ = self.comm.exchange(buf, self._send_counts)
+        self._set_ghosts(names, recv)
+        self._stale_names.difference_update(names)
+        self.halo_bytes += buf.nbytes
+        self.halo_refreshes += 1
+        self.add_time("halo", time.perf_counter() - t0)
+
+    def _stale(self, pass_name, velocity="v", mass="m", names=()):
+        if pass_name is not None:
+            names = tuple(names) + tuple(self._names(_PASS[pass_name].writes, velocity, mass))
+        self._stale_names.update(names)
+
+
+def pack_columns(arrays):
+    """Rows of several fields side by side (one buffer per exchange)."""
+    cols = [a.reshape(len(a), -1) for a in arrays]
+    return np.concatenate(cols, axis=1) if len(cols) > 1 else np.ascontiguousarray(cols[0])
+
+
+def unpack_columns(recv, shapes):
+    """The inverse of :func:`pack_columns`: one array per entry of ``shapes`` (components)."""
+    out, c = [], 0
+    for w in shapes:
+        out.append(recv[:, c] if w == 1 else recv[:, c:c + w])
+        c += w
+    return out
+
+
+class DistributedCPUBackend(HaloExchange, CPUBackend):
+    """:class:`CPUBackend` on this rank's particles plus ghost copies (module docstring)."""
+
+    name = "cpu"
+
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
+                 n_total=None):
+        CPUBackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads)
+        self._init_halo(comm, n_total)
+        self.n_own = int(n)
+        self.n = int(n_total)
+
+    def summary(self):
+        return self._combine_ranks(*self._summary_chunks())
+
     def interacting_pairs(self):
         return int(self.comm.sum(super().interacting_pairs()))
 
-    # -- decomposition and ghosts -------------------------------------------------------------
     def _sort(self, hmax):
         """Nothing: particles are sorted when they have migrated (in :meth:`_build`)."""
-
-    def _owners(self, bucket_of_cell, bounds):
-        return np.searchsorted(bounds, bucket_of_cell, side="right")
 
     def _build(self, R, carry=None):
         """Decompose, migrate, exchange ghosts and build the list for search radii ``R`` of
         the owned particles; ``carry``: more per-particle arrays to migrate (returned)."""
-        comm = self.comm
         t0 = time.perf_counter()
-        hmax = comm.max(float(R.max(initial=0.0)))
-        if 2.0 * hmax >= self.box_array.min():
-            raise NeighbourRadiusError(hmax, self.box_array.min())
-        ncell, reach = nb.cell_layout(self.box_array, hmax)
-        total = int(np.prod(ncell))
-        shift = max(0, int(total - 1).bit_length() - BUCKET_BITS)
-        rank_of_cell = nb.morton_cell_rank(ncell)
         o = self.n_own
-        x = self.own("x")
-        key = rank_of_cell[nb.cell_indices(x, self.box_array.astype(x.dtype), ncell)]
-        # 1. equal-count ranges of Morton buckets
-        counts = comm.sum_array(np.bincount(key >> shift, minlength=((total - 1) >> shift) + 1))
-        cum = np.cumsum(counts)
-        targets = (np.arange(1, comm.size) * int(cum[-1])) // comm.size
-        bounds = np.searchsorted(cum, targets, side="right")
-        # 2. migration
-        dest = self._owners(key >> shift, bounds)
-        order = np.argsort(dest, kind="stable")
-        send_counts = np.bincount(dest, minlength=comm.size)
-        moved = {}
-        arrays = {k: self.f[k][:o] for k in MIGRATED_FIELDS}
-        arrays["R"] = np.asarray(R)
+        arrays = {k: self.f[k][:o] for k in MIGRATED_FIELDS if k not in ("x", "ids")}
         arrays.update(carry or {})
-        for k, a in arrays.items():
-            moved[k], _ = comm.exchange(a[order], send_counts)
-            # bytes that leave this rank (the rows it keeps are copied locally)
-            self.build_bytes += a.nbytes // max(len(a), 1) * int(len(a) - send_counts[comm.rank])
-        o = len(moved["x"])
-        perm, key = morton_order(moved["x"], moved["ids"], self.box_array, hmax)
-        moved = {k: np.ascontiguousarray(a[perm]) for k, a in moved.items()}
-        key = key[perm]
-        # 3. ghosts: my particles in cells within reach of another rank's cells
-        x = moved["x"]
-        cid = nb.cell_indices(x, self.box_array.astype(x.dtype), ncell)
-        cells, inv = np.unique(cid, return_inverse=True)
-        near = self._owners(rank_of_cell[neighbour_cells(cells, ncell, reach)] >> shift,
-                            bounds)
-        send = []
-        for r in range(comm.size):
-            if r == comm.rank:
-                send.append(np.zeros(0, dtype=np.int64))
-                continue
-            send.append(np.nonzero((near == r).any(axis=1)[inv])[0])
-        self._send_counts = np.array([len(s) for s in send], dtype=np.int64)
-        self._send = np.concatenate(send).astype(np.int64)
-        gx, _ = comm.exchange(x[self._send], self._send_counts)
-        gids, _ = comm.exchange(moved["ids"][self._send], self._send_counts)
-        gR, _ = comm.exchange(moved["R"][self._send], self._send_counts)
-        self.build_bytes += (x.itemsize * 4 + 8) * len(self._send)
-        g = len(gx)
-        # 4. arrays: owned (migrated) then ghosts
+        layout, moved, gx, gids, gR = self._decompose(R, self.f["x"][:o], self.f["ids"][:o],
+                                                      arrays)
+        o, g = len(moved["x"]), self.n_ghost
         f = {}
         for fd in FIELDS:
             a = np.full(fd.shape(o + g), fd.initial or 0,
@@ -176,15 +250,14 @@ class DistributedCPUBackend(CPUBackend):
         f["x"][o:] = gx
         f["ids"][o:] = gids
         self.f = f
-        self.n_own, self.n_ghost = o, g
+        self.n_own = o
         self._fbuf = np.zeros((FORCE_CHUNKS, o, FORCE_COLUMNS), self.dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, o), self.dtype)
-        self._stale_names = {fd.name for fd in FIELDS} - {"x", "ids"}
         Rown = moved["R"].astype(self.dtype)
         cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
         self.neighbours = nb.neighbour_list(f["x"], np.concatenate([Rown, gR]),
                                             self.box_array, cap, ids=f["ids"], rows=o,
-                                            hmax=hmax)
+                                            hmax=layout.hmax)
         nl = self.neighbours
         self._max_row = int(np.max(nl.end - nl.start, initial=0))
         self._R = Rown
@@ -206,34 +279,13 @@ class DistributedCPUBackend(CPUBackend):
         self.own("x")[...] = back["x_now"]
         self._stale_names.add("x")
 
-    # -- ghost refresh --------------------------------------------------------------------------
-    @staticmethod
-    def _names(names, velocity, mass):
-        sub = {"velocity": velocity, "mass": mass}
-        return [sub.get(k, k) for k in names]
-
-    def _refresh(self, pass_name, velocity="v", mass="m"):
-        names = [k for k in self._names(_PASS[pass_name].neighbour_reads, velocity, mass)
-                 if k in self._stale_names]
-        if not names:
-            return
-        t0 = time.perf_counter()
+    # -- ghost rows ------------------------------------------------------------------------------
+    def _ghost_rows(self, names):
         o, s = self.n_own, self._send
-        cols = [self.f[k][:o][s].reshape(len(s), -1) for k in names]
-        buf = np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
-        recv, _ = self.comm.exchange(buf, self._send_counts)
-        c = 0
-        for k in names:
-            a = self.f[k]
-            w = 1 if a.ndim == 1 else a.shape[1]
-            a[o:] = recv[:, c] if a.ndim == 1 else recv[:, c:c + w]
-            c += w
-        self._stale_names.difference_update(names)
-        self.halo_bytes += buf.nbytes
-        self.halo_refreshes += 1
-        self.add_time("halo", time.perf_counter() - t0)
+        return pack_columns([self.f[k][:o][s] for k in names])
 
-    def _stale(self, pass_name, velocity="v", mass="m", names=()):
-        if pass_name is not None:
-            names = tuple(names) + tuple(self._names(_PASS[pass_name].writes, velocity, mass))
-        self._stale_names.update(names)
+    def _set_ghosts(self, names, recv):
+        o = self.n_own
+        widths = [1 if self.f[k].ndim == 1 else self.f[k].shape[1] for k in names]
+        for k, block in zip(names, unpack_columns(recv, widths)):
+            self.f[k][o:] = block

@@ -193,6 +193,20 @@ def _k_gather2(src, perm, dst):
             dst[i, c] = src[perm[i], c]
 
 
+def _k_scatter1(src, idx, dst):
+    """dst[idx[k]] = src[k] (ghost refresh: rows in receive order to their slots)."""
+    i = cuda.grid(1)
+    if i < src.shape[0]:
+        dst[idx[i]] = src[i]
+
+
+def _k_scatter2(src, idx, dst):
+    i = cuda.grid(1)
+    if i < src.shape[0]:
+        for c in range(src.shape[1]):
+            dst[idx[i], c] = src[i, c]
+
+
 def _k_copy2(src, dst):
     i = cuda.grid(1)
     if i < dst.shape[0]:
@@ -230,10 +244,11 @@ def _k_upkeep_partials(x, x_built, H, box, partial):
 
 
 # -- kernels: passes -----------------------------------------------------------------------------
-def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm):
+def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm,
+               owned):
     x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
-    if i >= x.shape[0]:
+    if i >= x.shape[0] or owned[i] == 0:
         return
     h = min(H[i], h_cap)
     lo = 0.0
@@ -259,11 +274,11 @@ def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_c
         cuda.atomic.add(bad, 0, 1)
 
 
-def _k_count_pairs(x, H, cell_flat, rank, start, box, g, total):
+def _k_count_pairs(x, H, cell_flat, rank, start, box, g, total, owned):
     """Ordered pairs with r_ij < max(H_i, H_j) (a benchmark figure)."""
     x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
-    if i >= x.shape[0]:
+    if i >= x.shape[0] or owned[i] == 0:
         return
     cnt = 0
     for q in range(visit_total(g)):
@@ -283,12 +298,12 @@ def _k_volumes(m, n, rho, vol):
 
 
 def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J,
-                 fce, ngb_factor):
+                 fce, ngb_factor, owned):
     x = raw(x); v = raw(v); rho = raw(rho); cell_flat = raw(cell_flat); rank = raw(rank)
     start = raw(start); B = raw(B); kappa = raw(kappa); grho = raw(grho); gp = raw(gp)
     J = raw(J); fce = raw(fce); ngb_factor = raw(ngb_factor)
     i = cuda.grid(1)
-    if i >= x.shape[0]:
+    if i >= x.shape[0] or owned[i] == 0:
         return
     hi = H[i]
     fi = gradient_fields(rho, v, i)
@@ -316,23 +331,23 @@ def _make_eddy_viscosity_kernel(model):
     return _k_eddy_viscosity
 
 
-def _k_eddy_viscosity_check(eta_sfs, bad_index):
+def _k_eddy_viscosity_check(eta_sfs, bad_index, owned):
     """Smallest index with a non-finite or negative eddy viscosity (atomic min)."""
     i = cuda.grid(1)
-    if i < eta_sfs.shape[0]:
+    if i < eta_sfs.shape[0] and owned[i] != 0:
         e = eta_sfs[i]
         if not (math.isfinite(e) and e >= 0.0):
             cuda.atomic.min(bad_index, 0, i)
 
 
 def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
-              start, box, g, prm, force, vsig, mdot, acc, closure):
+              start, box, g, prm, force, vsig, mdot, acc, closure, owned):
     x = raw(x); vol = raw(vol); H = raw(H); rho = raw(rho); v = raw(v); B = raw(B)
     grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
     fce = raw(fce)
     cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
-    if i >= x.shape[0]:
+    if i >= x.shape[0] or owned[i] == 0:
         return
     Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
                     prm.p_ref, prm.c_s)
@@ -411,7 +426,7 @@ def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
 
 
 def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, sums, mins,
-               maxs):
+               maxs, owned):
     """Per-block partial sums/minima/maxima of physics.passes.summary_terms (grid-stride,
     then a shared-memory tree in a fixed order: deterministic)."""
     x = raw(x); v = raw(v); a = raw(a); J = raw(J)
@@ -428,6 +443,9 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
     i = cuda.grid(1)
     stride = cuda.gridsize(1)
     while i < m.shape[0]:
+        if owned[i] == 0:       # a ghost copy (distributed runs)
+            i += stride
+            continue
         dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
         s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                   vol[i], kappa[i], row9(J, i), eta_sfs[i], dt, closure[i],
@@ -497,18 +515,21 @@ KERNELS = {
     "gather1_i": (_k_gather1, ("i1", "i1", "i1")),
     "gather1_l": (_k_gather1, ("l1", "i1", "l1")),
     "gather2_r": (_k_gather2, ("r2", "i1", "r2")),
+    "scatter1_r": (_k_scatter1, ("r1", "i1", "r1")),
+    "scatter2_r": (_k_scatter2, ("r2", "i1", "r2")),
     "copy2_r": (_k_copy2, ("r2", "r2")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
     "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid",
-                             "f", "prm")),
-    "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1")),
+                             "f", "prm", "i1")),
+    "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1",
+                                     "i1")),
     "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
-                                 "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1")),
-    "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1")),
+                                 "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1", "i1")),
+    "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1", "i1")),
     "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
                            "r1", "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1",
-                           "r1", "r2", "r1")),
+                           "r1", "r2", "r1", "i1")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
@@ -516,7 +537,7 @@ KERNELS = {
     "eulerian_correct": (_k_eulerian_correct, ("r1", "r2", "r2", "r1", "f", "r1", "r2",
                                                "r2")),
     "summary": (_k_summary, ("r1", "r2", "r2", "r2", "r1", "r1", "r1", "r1", "r2", "r1", "r1",
-                             "r1", "prm", "d2", "d2", "d2")),
+                             "r1", "prm", "d2", "d2", "d2", "i1")),
 }
 #: Argument kinds of the eddy-viscosity kernel (one kernel per SFS model).
 EDDY_VISCOSITY_KINDS = ("r2", "r1", "r1", "prm", "r1")
@@ -572,6 +593,8 @@ class CUDABackend(Backend):
         # fields that may be read before they are written start from their declared value
         self.upload({fd.name: np.full(fd.shape(n), fd.initial) for fd in FIELDS
                      if fd.initial is not None and fd.name in self.f})
+        #: 1 for this process's particles, 0 for ghost copies (distributed runs only)
+        self.owned = cuda.to_device(np.ones(n, np.int32))
         self.cell_flat = cuda.device_array(n, np.int32)
         self.key = cuda.device_array(n, np.int32)
         self.perm = cuda.device_array(n, np.int32)
@@ -705,6 +728,7 @@ class CUDABackend(Backend):
             self.f[name] = self._permute(self.f[name])
         self.cell_flat = self._permute(self.cell_flat)
         self.key = self._permute(self.key)
+        self.owned = self._permute(self.owned)
         self._launch("copy2_r", self.n, self.f["x"], self.x_built)
         self.start = start
         self.grid = g
@@ -760,7 +784,7 @@ class CUDABackend(Backend):
             self._flag.copy_to_device(np.zeros(1, np.int64))
             self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
                         f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap,
-                        self.params)
+                        self.params, self.owned)
             bad = int(self._flag.copy_to_host()[0])
             if bad == 0:
                 return 0
@@ -776,7 +800,7 @@ class CUDABackend(Backend):
         f = self.f
         self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
                     f[velocity], *self._walk(), self.params, f["B"], f["kappa"], f["grad_rho"],
-                    f["grad_p"], f["J"], f["fce"], f["ngb_factor"])
+                    f["grad_p"], f["J"], f["fce"], f["ngb_factor"], self.owned)
 
     def eddy_viscosity(self):
         f = self.f
@@ -785,7 +809,7 @@ class CUDABackend(Backend):
 
     def eddy_viscosity_problem(self):
         self._flag.copy_to_device(np.array([self.n], np.int64))
-        self._launch("eddy_viscosity_check", self.n, self.f["eta_sfs"], self._flag)
+        self._launch("eddy_viscosity_check", self.n, self.f["eta_sfs"], self._flag, self.owned)
         i = int(self._flag.copy_to_host()[0])
         if i >= self.n:
             return None
@@ -799,7 +823,7 @@ class CUDABackend(Backend):
                     f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
                     f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
                     self.params._replace(dt=float(dt)), f["force"],
-                    f["vsig"], f["mdot"], f["acc"], f["closure"])
+                    f["vsig"], f["mdot"], f["acc"], f["closure"], self.owned)
 
     # -- integrator ------------------------------------------------------------------------------
     def kick(self, h, out="v"):
@@ -825,12 +849,13 @@ class CUDABackend(Backend):
         self._launch("summary", self.n, f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"],
                      f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], f["closure"],
                      self.params,
-                     self._sums, self._mins, self._maxs, blocks=REDUCE_BLOCKS)
+                     self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
         return self.combine_summary(self._sums.copy_to_host(), self._mins.copy_to_host(),
                                     self._maxs.copy_to_host())
 
     def interacting_pairs(self):
         """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""
         self._flag.copy_to_device(np.zeros(1, np.int64))
-        self._launch("count_pairs", self.n, self.f["x"], self.f["H"], *self._walk(), self._flag)
+        self._launch("count_pairs", self.n, self.f["x"], self.f["H"], *self._walk(), self._flag,
+                     self.owned)
         return int(self._flag.copy_to_host()[0])

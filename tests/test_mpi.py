@@ -35,25 +35,26 @@ SMALL = ["case.n=12"]
 ROUNDOFF = 1e-10
 
 
-def _env():
+def _env(extra=None):
     env = dict(os.environ)
     env.pop("SPHLES_MPI", None)
     env["OMP_NUM_THREADS"] = "1"
+    env.update(extra or {})
     return env
 
 
-def mpirun(ranks, args, cwd=None, check=True, timeout=600):
+def mpirun(ranks, args, cwd=None, check=True, timeout=600, env=None):
     cmd = ([MPIEXEC, "-n", str(ranks)] if ranks else []) + [sys.executable] + args
-    r = subprocess.run(cmd, cwd=cwd, env=_env(), capture_output=True, text=True,
+    r = subprocess.run(cmd, cwd=cwd, env=_env(env), capture_output=True, text=True,
                        timeout=timeout)
     if check and r.returncode != 0:
         raise AssertionError(f"{cmd} exited {r.returncode}\n{r.stdout}\n{r.stderr}")
     return r
 
 
-def steps(tmp_path, ranks, n_steps, overrides):
+def steps(tmp_path, ranks, n_steps, overrides, env=None):
     out = tmp_path / f"steps_{ranks}.npz"
-    mpirun(ranks, [str(HELPER), str(out), str(n_steps)] + overrides)
+    mpirun(ranks, [str(HELPER), str(out), str(n_steps)] + overrides, env=env)
     return dict(np.load(out))
 
 
@@ -183,3 +184,18 @@ def test_a_failure_stops_every_rank_with_one_message(tmp_path):
     assert step.split(":")[2] == msg[0].split(":")[2]      # "t = ..., step K" the same
     assert (tmp_path / "par" / "checkpoint.h5").exists()
     assert "last good checkpoint" in par.stdout
+
+
+def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
+    """The CUDA backend (under numba's CUDA simulator, 8^3, 3 steps): 2 ranks with
+    host-staged halos against one process, to round-off."""
+    over = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
+            "run.backend=cuda"]
+    env = {"NUMBA_ENABLE_CUDASIM": "1"}
+    s = steps(tmp_path, 0, 3, over, env)
+    r = steps(tmp_path, 2, 3, over, env)
+    assert np.array_equal(s["ids"], r["ids"]) and np.array_equal(s["m"], r["m"])
+    assert rel(s["x"], r["x"], periodic=2 * np.pi) < ROUNDOFF
+    for k in ("v", "H", "rho", "acc"):
+        assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
+    assert len(np.unique(r["owner_last"])) == 2 and np.all(r["ghosts"] > 0)

@@ -71,15 +71,15 @@ class Simulation:
             H = np.full(st.n, lattice_smoothing_length(self.box, n_total, self.params.n_ngb))
         arrays = {"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids}
         if comm.parallel:
-            if cfg.run.backend != "cpu":
-                raise ConfigError(f"run.backend = {cfg.run.backend!r} does not run across MPI "
-                                  f"ranks yet; use run.backend = \"cpu\" under mpiexec")
-            from .backends.distributed import DistributedCPUBackend
+            if cfg.run.backend == "cuda":
+                from .backends.distributed_cuda import DistributedCUDABackend as cls
+            else:
+                from .backends.distributed import DistributedCPUBackend as cls
             if _n_total is None:     # a whole state: this rank starts with its share
                 a, b = rank_rows(n_total, comm.rank, comm.size)
                 arrays = {k: v[a:b] for k, v in arrays.items()}
             n_local = len(arrays["x"])
-            self.backend = DistributedCPUBackend(
+            self.backend = cls(
                 self.params, self.box, n_local, self.dtype, cfg.scheme.neighbour_skin,
                 sfs_function=sfs_fn, threads=threads_per_rank(cfg.run.threads, comm),
                 comm=comm, n_total=n_total)

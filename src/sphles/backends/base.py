@@ -64,3 +64,21 @@ class Backend:
     def neighbour_state(self):
         """What a checkpoint keeps of the neighbour structure (here: only the build count)."""
         return {"list_builds": self.list_builds}
+
+    # -- hooks of a distributed run (one process: identities and no-ops) ----------------------
+    def _max(self, value):
+        """The maximum over all ranks (collective decisions: list rebuild, H-solve retry)."""
+        return value
+
+    def _all(self, flag):
+        return bool(flag)
+
+    def _first_problem(self, problem):
+        """The problem found by the first rank that found one (here: this one's)."""
+        return problem
+
+    def _refresh(self, pass_name, velocity="v", mass="m"):
+        """Bring the ghost copies of what pass ``pass_name`` reads of neighbours up to date."""
+
+    def _stale(self, pass_name, velocity="v", mass="m", names=()):
+        """Mark what ``pass_name`` (or the integrator: ``names``) wrote as stale in ghosts."""

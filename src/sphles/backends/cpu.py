@@ -317,8 +317,7 @@ class CPUBackend(Backend):
 
     The first ``n_own`` entries of every array are this process's particles; a distributed
     run (:mod:`sphles.backends.distributed`) appends ghost copies of other ranks' particles
-    behind them, which the loops read as neighbours but never update.  Collective decisions
-    go through :meth:`_max` and :meth:`_all` (identities here).
+    behind them, which the loops read as neighbours but never update.
     """
 
     name = "cpu"
@@ -350,12 +349,6 @@ class CPUBackend(Backend):
         """The owned part of a field (a view)."""
         return self.f[name][:self.n_own]
 
-    # -- collective decisions (one process: identities) -------------------------------------
-    def _max(self, value):
-        return value
-
-    def _all(self, flag):
-        return bool(flag)
 
     def array_bytes(self):
         arrays = list(self.f.values()) + [self._fbuf, self._vbuf, self._R, self._x_built,
@@ -440,12 +433,6 @@ class CPUBackend(Backend):
             self._build((np.maximum(self._R, H) * 1.25).astype(H.dtype))
         return int(bad)
 
-    # -- ghost copies (a distributed run refreshes them; one process has none) --------------
-    def _refresh(self, pass_name, velocity="v", mass="m"):
-        """Bring the ghost copies of what pass ``pass_name`` reads of neighbours up to date."""
-
-    def _stale(self, pass_name, velocity="v", mass="m", names=()):
-        """Mark what ``pass_name`` (or the integrator: ``names``) wrote as stale in ghosts."""
 
     def volumes(self, mass):
         o = self.n_own
@@ -471,10 +458,6 @@ class CPUBackend(Backend):
 
     def eddy_viscosity_problem(self):
         return self._first_problem(self._local_eddy_viscosity_problem())
-
-    def _first_problem(self, problem):
-        """The problem found by the first rank that found one (here: this one's)."""
-        return problem
 
     def _local_eddy_viscosity_problem(self):
         e = self.own("eta_sfs")

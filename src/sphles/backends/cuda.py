@@ -583,23 +583,7 @@ class CUDABackend(Backend):
         if not SIMULATOR and not cuda.is_available():
             raise RuntimeError("run.backend = 'cuda' needs an NVIDIA GPU with a working "
                                "driver (or NUMBA_ENABLE_CUDASIM=1 for the simulator)")
-        eulerian_only = {"m_pred", "m_half", "P_half"}
-        self.f = {}
-        for fd in FIELDS:
-            if fd.name in eulerian_only and params.frame != FRAME_EULERIAN:
-                continue
-            dt = np.int64 if fd.kind == "int" else dtype
-            self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
-        # fields that may be read before they are written start from their declared value
-        self.upload({fd.name: np.full(fd.shape(n), fd.initial) for fd in FIELDS
-                     if fd.initial is not None and fd.name in self.f})
-        #: 1 for this process's particles, 0 for ghost copies (distributed runs only)
-        self.owned = cuda.to_device(np.ones(n, np.int32))
-        self.cell_flat = cuda.device_array(n, np.int32)
-        self.key = cuda.device_array(n, np.int32)
-        self.perm = cuda.device_array(n, np.int32)
-        self.x_built = cuda.device_array((n, 3), dtype)
-        self._spare = {}            # one re-sort buffer per (shape, dtype)
+        self._allocate(n, np.ones(n, np.int32))
         self.grid = None            # (n0, n1, n2, reach)
         self.R = 0.0                # search radius of the grid build
         self.h_cap = 0.0
@@ -611,6 +595,27 @@ class CUDABackend(Backend):
         self._mins = cuda.device_array((REDUCE_BLOCKS, N_MINS), np.float64)
         self._maxs = cuda.device_array((REDUCE_BLOCKS, N_MAXS), np.float64)
         self._flag = cuda.device_array(1, np.int64)
+
+    def _allocate(self, n, owned):
+        """Device arrays for n particles (fields at their declared initial values);
+        ``owned``: 1 for this process's particles, 0 for ghost copies (distributed runs)."""
+        self.n = int(n)
+        eulerian_only = {"m_pred", "m_half", "P_half"}
+        self.f = {}
+        for fd in FIELDS:
+            if fd.name in eulerian_only and self.params.frame != FRAME_EULERIAN:
+                continue
+            dt = np.int64 if fd.kind == "int" else self.dtype
+            self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
+        # fields that may be read before they are written start from their declared value
+        CUDABackend.upload(self, {fd.name: np.full(fd.shape(n), fd.initial) for fd in FIELDS
+                                  if fd.initial is not None and fd.name in self.f})
+        self.owned = cuda.to_device(np.asarray(owned, np.int32))
+        self.cell_flat = cuda.device_array(n, np.int32)
+        self.key = cuda.device_array(n, np.int32)
+        self.perm = cuda.device_array(n, np.int32)
+        self.x_built = cuda.device_array((n, 3), self.dtype)
+        self._spare = {}            # one re-sort buffer per (shape, dtype)
 
     # -- launching --------------------------------------------------------------------------
     def _kernel(self, name):
@@ -747,7 +752,7 @@ class CUDABackend(Backend):
     def update_neighbours(self, force=False):
         """Keep the grid while max H + 2 d_max < R (every interacting pair is then found in
         the cells around the particle's build cell), else rebuild and re-sort."""
-        dmax, hmax = self._upkeep_maxima()
+        dmax, hmax = (self._max(v) for v in self._upkeep_maxima())
         if not force and self.grid is not None and hmax * 1.02 < self.R - 2.0 * dmax:
             self.h_cap = self.R - 2.0 * dmax
             return
@@ -772,42 +777,51 @@ class CUDABackend(Backend):
         self._build(float(np.asarray(state["R"]).ravel()[0]))
         self.upload({"x": x_now})
         dmax, _ = self._upkeep_maxima()
-        self.h_cap = self.R - 2.0 * dmax
+        self.h_cap = self.R - 2.0 * self._max(dmax)
 
     # -- passes ----------------------------------------------------------------------------------
     def _walk(self):
         return self.cell_flat, self._rank, self.start, self.box, self.grid
 
     def solve_density(self):
-        f = self.f
         for _ in range(8):
+            f = self.f
+            self._refresh("density")
             self._flag.copy_to_device(np.zeros(1, np.int64))
             self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
                         f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap,
                         self.params, self.owned)
-            bad = int(self._flag.copy_to_host()[0])
+            bad = self._max(int(self._flag.copy_to_host()[0]))
+            self._stale("density")
             if bad == 0:
                 return 0
             _, hmax = self._upkeep_maxima()
-            self._build(max(self.R, hmax) * 1.25)
+            self._build(max(self.R, self._max(hmax)) * 1.25)
         return bad
 
     def volumes(self, mass):
         f = self.f
         self._launch("volumes", self.n, f[mass], f["n"], f["rho"], f["vol"])
+        self._stale("volumes", mass=mass)
 
     def gradients(self, velocity):
+        self._refresh("gradients", velocity=velocity)
         f = self.f
         self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
                     f[velocity], *self._walk(), self.params, f["B"], f["kappa"], f["grad_rho"],
                     f["grad_p"], f["J"], f["fce"], f["ngb_factor"], self.owned)
+        self._stale("gradients", velocity=velocity)
 
     def eddy_viscosity(self):
         f = self.f
         self._timed("sfs", self._launch, "eddy_viscosity", self.n, f["J"], f["rho"], f["H"],
                     self.params, f["eta_sfs"])
+        self._stale("eddy_viscosity")
 
     def eddy_viscosity_problem(self):
+        return self._first_problem(self._local_eddy_viscosity_problem())
+
+    def _local_eddy_viscosity_problem(self):
         self._flag.copy_to_device(np.array([self.n], np.int64))
         self._launch("eddy_viscosity_check", self.n, self.f["eta_sfs"], self._flag, self.owned)
         i = int(self._flag.copy_to_host()[0])
@@ -818,40 +832,49 @@ class CUDABackend(Backend):
         return int(ids[0]), float(e[0])
 
     def forces(self, velocity, mass, dt=0.0):
+        self._refresh("forces", velocity=velocity, mass=mass)
         f = self.f
         self._timed("forces", self._launch, "forces", self.n, f["x"], f["ids"], f["H"],
                     f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
                     f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
                     self.params._replace(dt=float(dt)), f["force"],
                     f["vsig"], f["mdot"], f["acc"], f["closure"], self.owned)
+        self._stale("forces", velocity=velocity, mass=mass)
 
-    # -- integrator ------------------------------------------------------------------------------
+    # -- integrator (ghost copies are advanced too, harmlessly: refreshed before read) -------
     def kick(self, h, out="v"):
         f = self.f
         self._launch("kick", self.n, f["v"], f["acc"], float(h), f[out])
+        self._stale(None, names=(out,))
 
     def drift(self, dt):
         f = self.f
         self._launch("drift", self.n, f["x"], f["v"], float(dt), self.box)
+        self._stale(None, names=("x",))
 
     def eulerian_predict(self, dt):
         f = self.f
         self._launch("eulerian_predict", self.n, f["m"], f["v"], f["force"], f["mdot"],
                      float(dt), f["m_pred"], f["v_pred"], f["m_half"], f["P_half"])
+        self._stale(None, names=("m_pred", "v_pred", "m_half", "P_half"))
 
     def eulerian_correct(self, dt):
         f = self.f
         self._launch("eulerian_correct", self.n, f["m_half"], f["P_half"], f["force"],
                      f["mdot"], float(dt), f["m"], f["v"], f["acc"])
+        self._stale(None, names=("m", "v", "acc"))
 
     def summary(self):
+        return self.combine_summary(*self._summary_chunks())
+
+    def _summary_chunks(self):
         f = self.f
         self._launch("summary", self.n, f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"],
                      f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], f["closure"],
                      self.params,
                      self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
-        return self.combine_summary(self._sums.copy_to_host(), self._mins.copy_to_host(),
-                                    self._maxs.copy_to_host())
+        return (self._sums.copy_to_host(), self._mins.copy_to_host(),
+                self._maxs.copy_to_host())
 
     def interacting_pairs(self):
         """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""

@@ -8,7 +8,8 @@
 # 2. sphles bench --backend cuda at 64^3, 128^3, 256^3 (float64; 128^3 also float32) and
 #    512^3 if it fits in the GPU's memory: s/step, pair evaluations/s, bytes per particle,
 #    GPU memory in use;
-# 3. 20 steps at 32^3 on GPU and CPU, compared field by field;
+# 3. 20 steps at 32^3 on GPU and CPU, compared field by field; 3b. 2 MPI ranks sharing the
+#    GPU against one process (5 steps, where mpiexec and mpi4py are installed);
 # 4. a 128^3 Taylor-Green run for the time left, its series compared with the CPU's at
 #    equal steps.
 # Everything is written to $OUT (default ./gpu_check_out); the summary is printed last.
@@ -66,6 +67,26 @@ timeout 100 $PY benchmarks/gpu_check.py compare --n $CMP_N --steps $CMP_STEPS \
     --json "$OUT/compare.json" > "$OUT/compare.txt" 2>&1
 echo "compare exit $?"
 
+MPIEXEC=$(command -v mpiexec || true)
+[ -x .venv/bin/mpiexec ] && MPIEXEC=.venv/bin/mpiexec
+if [ -n "$MPIEXEC" ] && $PY -c "import mpi4py" 2>/dev/null && [ "$(elapsed)" -lt 360 ]; then
+    echo "== 3b. 2 MPI ranks on the GPU vs one process, $CMP_N^3, 5 steps ($(elapsed) s)"
+    OV="case.n=$CMP_N run.backend=cuda"
+    timeout 60 $PY tests/helpers/mpi_steps.py "$OUT/mpi1.npz" 5 $OV > "$OUT/mpi.txt" 2>&1
+    timeout 90 "$MPIEXEC" -n 2 $PY tests/helpers/mpi_steps.py "$OUT/mpi2.npz" 5 $OV \
+        >> "$OUT/mpi.txt" 2>&1
+    $PY - "$OUT/mpi1.npz" "$OUT/mpi2.npz" >> "$OUT/mpi.txt" 2>&1 <<'PY'
+import sys, numpy as np
+a, b = np.load(sys.argv[1]), np.load(sys.argv[2])
+print("mpi 2 ranks vs 1 on cuda: max rel diff",
+      {k: float(np.abs(a[k] - b[k]).max() / np.abs(a[k]).max()) for k in ("v", "rho", "acc")},
+      "ghosts", b["ghosts"].tolist())
+PY
+    echo "mpi exit $?"
+else
+    echo "== 3b. skipped: no mpiexec/mpi4py or no time" | tee "$OUT/mpi.txt"
+fi
+
 LEFT=$(( 420 - $(elapsed) ))
 if [ "$LEFT" -ge 30 ]; then
     [ "$LEFT" -lt "$SERIES_S" ] && SERIES_S=$(( LEFT - 20 ))
@@ -83,4 +104,5 @@ tail -3 "$OUT/tests.txt"
 grep -hE "^[0-9]+\^3|seconds per step|pair evaluations|B per particle|GPU memory" \
     "$OUT"/bench_*.txt
 cat "$OUT/compare.txt" | tail -3
+tail -1 "$OUT/mpi.txt"
 cat "$OUT/series.txt"

@@ -199,3 +199,22 @@ def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
     for k in ("v", "H", "rho", "acc"):
         assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
     assert len(np.unique(r["owner_last"])) == 2 and np.all(r["ghosts"] > 0)
+
+
+@pytest.mark.parametrize("option", [
+    ["scheme.frame=eulerian"],
+    ["sfs.model=sigma", "sfs.filter_width=1.0"],
+    ["run.precision=float32"],
+    # 2-D: without the GIZMO viscous limiter, whose switch on a pair's viscous work (zero up
+    # to round-off along the thin z axis of a 2-D flow) turns round-off into 1e-7 of the
+    # z-force in one step; docs/parallel.md
+    ["case.name=taylor_green_2d", "case.n=16", "scheme.viscous_limiter=none"],
+], ids=["eulerian", "sigma", "float32", "2d"])
+def test_options_work_on_two_ranks(tmp_path, option):
+    """Options of the serial run give the serial result on 2 ranks (8 steps)."""
+    s = steps(tmp_path, 0, 8, SMALL + option)
+    r = steps(tmp_path, 2, 8, SMALL + option)
+    tol = 1e-4 if "run.precision=float32" in option else ROUNDOFF
+    assert np.array_equal(s["ids"], r["ids"])
+    for k in ("v", "rho", "acc", "m"):
+        assert rel(s[k], r[k]) < tol, (k, rel(s[k], r[k]))

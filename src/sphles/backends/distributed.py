@@ -196,7 +196,7 @@ class HaloExchange:
 
 def pack_columns(arrays):
     """Rows of several fields side by side (one buffer per exchange)."""
-    cols = [a.reshape(len(a), -1) for a in arrays]
+    cols = [a.reshape(len(a), int(np.prod(a.shape[1:], dtype=np.int64))) for a in arrays]
     return np.concatenate(cols, axis=1) if len(cols) > 1 else np.ascontiguousarray(cols[0])
 
 

@@ -218,3 +218,16 @@ def test_options_work_on_two_ranks(tmp_path, option):
     assert np.array_equal(s["ids"], r["ids"])
     for k in ("v", "rho", "acc", "m"):
         assert rel(s[k], r[k]) < tol, (k, rel(s[k], r[k]))
+
+
+def test_start_from_a_snapshot_on_two_ranks(tmp_path):
+    """case.name = "snapshot": each rank reads its rows of the file; the run equals the
+    one-process run from the same file."""
+    _cli(0, RUN + ["--set", "run.t_end=0.3", "-o", "src"], tmp_path)
+    snap = str(tmp_path / "src" / "snapshot_0001.h5")
+    over = ["case.name=snapshot", f"case.file={snap}", "run.t_end=1.0"]
+    s = steps(tmp_path, 0, 5, over)
+    r = steps(tmp_path, 2, 5, over)
+    assert np.array_equal(s["ids"], r["ids"]) and np.array_equal(s["m"], r["m"])
+    for k in ("v", "rho", "acc"):
+        assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))

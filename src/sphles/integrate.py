@@ -54,7 +54,7 @@ class Simulation:
             # each rank builds only its share of the lattice (the same rows of the same
             # state); an impossible configuration is refused on every rank alike
             _n_total = particle_count(cfg)
-            st = _collective(comm, make_initial_state, cfg,
+            st = collective(comm, make_initial_state, cfg,
                              rank_rows(_n_total, comm.rank, comm.size))
         else:
             st = make_initial_state(cfg) if state is None else state
@@ -262,7 +262,7 @@ class Simulation:
         return dt
 
 
-def _collective(comm, fn, *args):
+def collective(comm, fn, *args):
     """fn(*args) on every rank; if it raised a ConfigError on any rank, raise the first
     one's on all (before any rank enters a collective the others would not reach)."""
     try:
@@ -280,4 +280,4 @@ def rank_rows(n, rank, size):
     return n * rank // size, n * (rank + 1) // size
 
 
-__all__ = ["Simulation", "SimulationError", "rank_rows"]
+__all__ = ["Simulation", "SimulationError", "collective", "rank_rows"]

@@ -20,7 +20,7 @@ import numpy as np
 
 from .config import Config, ConfigError, load_config
 from .diagnostics.energy import series_row
-from .integrate import Simulation, SimulationError
+from .integrate import Simulation, SimulationError, collective, rank_rows
 from .io.atomic import write_text_atomic
 from .io.checkpoint import read_checkpoint, write_checkpoint
 from .io.series import COLUMNS, SeriesWriter
@@ -297,21 +297,30 @@ def _rank_stream(comm, stream):
 def make_simulation(cfg: Config) -> Simulation:
     """The initial Simulation of ``cfg`` (from a snapshot file for ``case.name = snapshot``)."""
     if cfg.case.name == "snapshot":
-        from .cases.snapshot import state_from_snapshot
-        try:
-            st, t0 = state_from_snapshot(cfg.case.file)
-        except SnapshotError as e:
-            raise ConfigError(f"case.file = {cfg.case.file!r}: {e}") from None
+        from .cases.snapshot import snapshot_size, state_from_snapshot
+        comm = world()
+
+        def read():
+            try:
+                if not comm.parallel:
+                    return state_from_snapshot(cfg.case.file), None
+                n = snapshot_size(cfg.case.file)    # each rank reads its rows only
+                return state_from_snapshot(cfg.case.file,
+                                           rank_rows(n, comm.rank, comm.size)), n
+            except (SnapshotError, OSError, KeyError) as e:
+                raise ConfigError(f"case.file = {cfg.case.file!r}: {e}") from None
+
+        (st, t0), n_total = collective(comm, read)
         if t0 >= cfg.run.t_end:
             raise ConfigError(f"run.t_end = {cfg.run.t_end:g} must exceed the snapshot's "
                               f"time {t0:g}")
-        return _initial(cfg, st, t0)
+        return _initial(cfg, st, t0, n_total)
     return _initial(cfg, None, 0.0)
 
 
-def _initial(cfg, state, t0):
+def _initial(cfg, state, t0, n_total=None):
     try:
-        return Simulation(cfg, state=state, t0=t0)
+        return Simulation(cfg, state=state, t0=t0, _n_total=n_total)
     except SimulationError as e:
         # The initial state cannot even be evaluated: a configuration problem (exit 2).
         raise ConfigError(f"initial state: {e}") from None

@@ -6,7 +6,8 @@ import sys
 
 import numpy as np
 
-from sphles import Simulation, load_config
+from sphles import load_config
+from sphles.runner import make_simulation
 from sphles.diagnostics.energy import series_row
 from sphles.parallel import world
 
@@ -25,7 +26,7 @@ def main():
     out, steps = sys.argv[1], int(sys.argv[2])
     cfg = load_config(None, ["run.progress_interval=1000", "run.threads=1"] + sys.argv[3:])
     comm = world()
-    sim = Simulation(cfg)
+    sim = make_simulation(cfg)
     sim.step()
     _, owner_first = gathered(sim, comm)
     for _ in range(steps - 1):

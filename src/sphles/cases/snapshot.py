@@ -2,15 +2,24 @@
 GIZMO's): PartType0/Coordinates, Velocities, Masses required; SmoothingLength (the kernel
 support radius, as GIZMO writes it) and ParticleIDs used when present; the box from
 Header/BoxLengths or BoxSize."""
+import h5py
 import numpy as np
 
 from ..io.snapshots import SnapshotError, read_snapshot
 from ..state import ParticleState
 
 
-def state_from_snapshot(path):
-    """(ParticleState, time) read from ``path``; SnapshotError for unusable files."""
-    d = read_snapshot(path)
+def snapshot_size(path):
+    """Number of particles in the snapshot ``path``."""
+    with h5py.File(path, "r") as h:
+        return int(h["PartType0/Coordinates"].shape[0])
+
+
+def state_from_snapshot(path, rows=None):
+    """(ParticleState, time) read from ``path`` (``rows = (a, b)``: those rows only, for an
+    MPI rank; the uniqueness of the ids is then checked from the ids alone); SnapshotError
+    for unusable files."""
+    d = read_snapshot(path, rows)
     x = np.asarray(d["Coordinates"], dtype=np.float64)
     n = x.shape[0]
     v = np.asarray(d["Velocities"], dtype=np.float64)
@@ -18,7 +27,7 @@ def state_from_snapshot(path):
     if x.ndim != 2 or x.shape[1] != 3 or v.shape != (n, 3) or m.shape != (n,):
         raise SnapshotError(f"{path}: Coordinates/Velocities must be (N, 3) and Masses (N,), "
                             f"got {x.shape}, {v.shape}, {m.shape}")
-    if n == 0:
+    if d["NumPart"] == 0:
         raise SnapshotError(f"{path}: no particles")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v)) and np.all(m > 0)):
         raise SnapshotError(f"{path}: non-finite coordinates/velocities or non-positive masses")
@@ -28,8 +37,16 @@ def state_from_snapshot(path):
     H = np.asarray(d.get("SmoothingLength", np.zeros(n)), dtype=np.float64).reshape(-1)
     if H.shape != (n,):
         raise SnapshotError(f"{path}: SmoothingLength has {H.shape[0]} entries for {n} particles")
-    ids = np.asarray(d.get("ParticleIDs", np.arange(n)), dtype=np.int64).reshape(-1)
-    if len(np.unique(ids)) != n:
+    first = 0 if rows is None else rows[0]
+    ids = np.asarray(d.get("ParticleIDs", np.arange(first, first + n)),
+                     dtype=np.int64).reshape(-1)
+    if rows is not None and "ParticleIDs" in d:
+        with h5py.File(path, "r") as h:
+            everything = h["PartType0/ParticleIDs"][()]
+        unique = len(np.unique(everything)) == len(everything)
+    else:
+        unique = len(np.unique(ids)) == n
+    if not unique:
         raise SnapshotError(f"{path}: ParticleIDs are not unique")
     return ParticleState(np.ascontiguousarray(np.mod(x, box)), np.ascontiguousarray(v), m,
                          np.where(H > 0, H, 0.0), ids, box), float(d["Time"])

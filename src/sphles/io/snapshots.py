@@ -70,8 +70,10 @@ def write_snapshot(path, sim):
     return Path(path)
 
 
-def read_snapshot(path):
-    """Read a snapshot into a dict: 'Time', 'BoxLengths' and the PartType0 datasets.
+def read_snapshot(path, rows=None):
+    """Read a snapshot into a dict: 'Time', 'BoxLengths', 'NumPart' (rows in the file) and
+    the PartType0 datasets (``rows = (a, b)``: only rows a..b-1 of each, e.g. one MPI
+    rank's share).
 
     Raises :class:`SnapshotError` for a missing, truncated or foreign file.
     """
@@ -95,15 +97,17 @@ def read_snapshot(path):
             box = np.array([b, b, b])
         out["BoxLengths"] = np.asarray(box, dtype=np.float64)
         n = g["Coordinates"].shape[0]
+        out["NumPart"] = n
+        for k in g:
+            if g[k].shape[:1] != (n,):
+                raise SnapshotError(f"{path}: dataset {k} has {g[k].shape[0]} rows, "
+                                    f"Coordinates has {n}")
+        a, b = (0, n) if rows is None else rows
         try:
             for k in g:
-                out[k] = g[k][()]
+                out[k] = g[k][a:b]
         except (OSError, KeyError) as e:
             raise SnapshotError(f"{path}: truncated or corrupt dataset ({e})") from None
-        for k, v in out.items():
-            if isinstance(v, np.ndarray) and k != "BoxLengths" and v.shape[0] != n:
-                raise SnapshotError(f"{path}: dataset {k} has {v.shape[0]} rows, "
-                                    f"Coordinates has {n}")
     return out
 
 

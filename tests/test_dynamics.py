@@ -140,3 +140,28 @@ def test_taylor_green_3d_short_run(cfg_factory):
     assert np.max(np.abs(np.diff(rate))) < 0.01 * np.max(np.abs(rate))
     assert 0.85 < es[-1] / es[0] < 1.0
     assert np.max(np.abs(sim.fields["rho"] - 1.0)) < 0.05
+
+
+JITTER = 0.2   # at 0.4 the p* bound and the positivity limiter act: forces differ by 6 %
+
+
+def test_relative_flux_pressure_removes_the_p_ref_force(cfg_factory):
+    """scheme.flux_pressure = "relative" (p* - p_ref in the momentum flux): on a jittered
+    state whose faces do not close, the forces no longer depend on p_ref (they do, by
+    p_ref sum_j A_ij, with the absolute pressure), and momentum stays conserved."""
+    def forces(p_ref, mode):
+        cfg = cfg_factory("case.name=uniform", "case.n=9", f"case.jitter={JITTER}",
+                          "fluid.eta=0.01", f"fluid.p_ref={p_ref}",
+                          f"scheme.flux_pressure={mode}")
+        st = make_initial_state(cfg)
+        st.v = np.random.default_rng(3).normal(size=st.v.shape) * 0.1
+        sim = Simulation(cfg, state=st)
+        return sim.force[np.argsort(sim.state.ids)], sim.force.sum(axis=0)
+    lo, _ = forces(6.25, "relative")
+    hi, total = forces(25.0, "relative")
+    scale = float(np.abs(lo).max())
+    assert np.abs(hi - lo).max() < 1e-10 * scale
+    assert np.abs(total).max() < 1e-13 * float(np.abs(hi).sum())
+    a_lo, _ = forces(6.25, "absolute")
+    a_hi, _ = forces(25.0, "absolute")
+    assert np.abs(a_hi - a_lo).max() > 1e-3 * scale     # the closure-error force is there

@@ -143,6 +143,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                    "pair difference) at which the face gets the full upwind "
                                    "term (z = min(1, max(upwind_scale, theta / threshold)))",
                                    lo=0.0, lo_open=True, hi=1.0),
+        "flux_pressure": Option(str, "absolute", "pressure in the momentum flux: absolute "
+                                "(p*, as GIZMO) or relative (p* - p_ref: removes the force "
+                                "p_ref sum_j A_ij of faces that do not close; the same in the "
+                                "continuum)", choices=("absolute", "relative")),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,

@@ -154,6 +154,7 @@ class SchemeParams(NamedTuple):
     upwind_scale: float = 1.0  # z of riemann.scaled_jump_velocities (1: HLLC as GIZMO)
     upwind_switch: int = 0   # riemann.UPWIND_SWITCHES
     upwind_threshold: float = 1.0  # theta at which the jump switch reaches full upwinding
+    p_offset: float = 0.0    # subtracted from the flux pressure (flux.pair_flux)
     dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
@@ -176,7 +177,8 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
         upwind_scale=float(sc.upwind_scale),
         upwind_switch=UPWIND_SWITCHES[sc.upwind_switch],
-        upwind_threshold=float(sc.upwind_threshold))
+        upwind_threshold=float(sc.upwind_threshold),
+        p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0)
 
 
 def lattice_smoothing_length(box, n, n_ngb):

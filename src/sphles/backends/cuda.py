@@ -487,7 +487,7 @@ def _prm_type():
                           p_ref=1.0, c_s=1.0, eta=1.0,
                           visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
                           filter_width=1.0, sfs_constant=1.0, upwind_scale=1.0, upwind_switch=0,
-                          upwind_threshold=1.0, dt=1.0)
+                          upwind_threshold=1.0, p_offset=0.0, dt=1.0)
     return numba.typeof(sample)
 
 

@@ -47,7 +47,7 @@ def pair_flux(dx, dy, dz, r, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
               c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
-              upwind_scale, upwind_switch, upwind_threshold):
+              upwind_scale, upwind_switch, upwind_threshold, p_offset):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
     receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
 
@@ -59,6 +59,11 @@ def pair_flux(dx, dy, dz, r, kid,
     on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
     velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`),
     as a floor under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).
+    ``p_offset`` is subtracted from the face pressure of the momentum flux (0: as GIZMO;
+    p_ref: ``scheme.flux_pressure = "relative"``): a uniform pressure exerts no net force on
+    a closed volume, so in the continuum nothing changes, while discretely the force
+    p_offset sum_j A_ij of a particle whose faces do not close (docs/method.md section 4)
+    is removed.
     """
     Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea = Pa
     Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb = Pb
@@ -103,9 +108,9 @@ def pair_flux(dx, dy, dz, r, kid,
                 fm, px, py, pz = kt_lab_flux(rhoa, vxa, vya, vza, pa, rhob, vxb, vyb, vzb,
                                              pb, nx, ny, nz, c_s)
         dm = -fm * Aabs
-        Fx = -px * Aabs
-        Fy = -py * Aabs
-        Fz = -pz * Aabs
+        Fx = -px * Aabs + p_offset * Ax
+        Fy = -py * Aabs + p_offset * Ay
+        Fz = -pz * Aabs + p_offset * Az
     else:
         # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal
         # components enter p*, their jump scaled by the upwind factor.
@@ -127,9 +132,9 @@ def pair_flux(dx, dy, dz, r, kid,
                                        rhoa, dvn, pa, rhob, -dvn, pb, c_s,
                                        _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
                                                      p_cap_factor))
-        Fx = -pstar * Ax
-        Fy = -pstar * Ay
-        Fz = -pstar * Az
+        Fx = -(pstar - p_offset) * Ax
+        Fy = -(pstar - p_offset) * Ay
+        Fz = -(pstar - p_offset) * Az
         if g != 0.0:       # KT's velocity-jump term of the momentum flux
             Fx -= g * Aabs * (vx_R - vx_L)
             Fy -= g * Aabs * (vy_R - vy_L)

@@ -260,7 +260,7 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
                                Pb, Bb, grb, gpb, Jb, eb, prm.c_s, prm.eta, prm.visc_mode,
                                prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
                                prm.dt, prm.p_cap_factor, prm.upwind_scale,
-                               prm.upwind_switch, prm.upwind_threshold)
+                               prm.upwind_switch, prm.upwind_threshold, prm.p_offset)
     w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6], prm.c_s)
     if prm.frame == FRAME_EULERIAN:
         w = max(w, eulerian_signal_velocity(Pa[4], Pa[5], Pa[6], Pb[4], Pb[5], Pb[6],

@@ -113,9 +113,17 @@ class Ranks(Serial):
         return recv, rcounts
 
     def sum_array(self, a):
-        """Element-wise sum over ranks, added in rank order."""
+        """Element-wise sum over ranks: integers by Allreduce (exact), floating point added
+        in rank order (the same bits on every rank)."""
+        a = np.asarray(a)
+        if np.issubdtype(a.dtype, np.integer):
+            from mpi4py import MPI
+            a = np.ascontiguousarray(a, dtype=np.int64)
+            out = np.empty_like(a)
+            self.comm.Allreduce(a, out, op=MPI.SUM)
+            return out
         out = None
-        for v in self.allgather(np.asarray(a)):
+        for v in self.allgather(a):
             out = np.array(v, copy=True) if out is None else out + v
         return out
 

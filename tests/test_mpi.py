@@ -231,3 +231,14 @@ def test_start_from_a_snapshot_on_two_ranks(tmp_path):
     assert np.array_equal(s["ids"], r["ids"]) and np.array_equal(s["m"], r["m"])
     for k in ("v", "rho", "acc"):
         assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
+
+
+def test_an_unexpected_error_on_one_rank_ends_every_rank(tmp_path):
+    """Rank 0 cannot write a snapshot (its name is taken by a directory): it prints the
+    traceback and aborts the job; no rank is left waiting in a collective."""
+    out = tmp_path / "blocked"
+    (out / "snapshot_0001.h5").mkdir(parents=True)
+    r = mpirun(2, ["-m", "sphles.cli"] + RUN + ["--set", "run.t_end=0.6", "-o", str(out),
+                                               "--force"], check=False, timeout=120)
+    assert r.returncode != 0
+    assert "IsADirectoryError" in r.stderr or "Is a directory" in r.stderr, r.stderr[-2000:]

@@ -118,12 +118,13 @@ def test_viscous_2d_taylor_green_decay_rate(cfg_factory):
 
 
 def test_upwind_switch_cuts_the_numerical_dissipation_of_the_2d_decay(cfg_factory):
-    """The low-Mach option (upwind_switch = jump, floor 0.3; docs/results.md): at 16
-    particles per 2 pi the paper configuration decays 13 % too fast, the option within 5 %
-    (measured -3.2 %); the error must shrink by more than half."""
+    """The low-Mach option (upwind_switch = jump, floor 0.4 as in
+    examples/taylor_green_low_mach.toml; docs/results.md): at 16 particles per 2 pi the paper
+    configuration decays 13 % too fast, the option within 5 % (measured -0.9 %); the error
+    must shrink by more than half."""
     paper = _tgv2d_rate(cfg_factory, 16) - 1.0
     low_mach = _tgv2d_rate(cfg_factory, 16, 'scheme.upwind_switch="jump"',
-                           "scheme.upwind_scale=0.3") - 1.0
+                           "scheme.upwind_scale=0.4") - 1.0
     assert abs(low_mach) < 0.05
     assert abs(low_mach) < 0.5 * abs(paper)
 

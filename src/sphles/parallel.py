@@ -13,9 +13,8 @@ import os
 import numpy as np
 
 #: Environment variables by which MPI launchers announce the number of ranks
-#: (MPICH/Hydra, Open MPI, PMIx, Slurm's srun, Intel MPI).
-_SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS",
-                   "SLURM_NTASKS", "MPI_UNIVERSE_SIZE")
+#: (MPICH/Hydra and Intel MPI, Open MPI, PMIx).
+_SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE")
 
 
 class MPIUnavailable(RuntimeError):
@@ -24,7 +23,7 @@ class MPIUnavailable(RuntimeError):
 
 def launched_ranks():
     """Number of ranks the launcher announced (1 if none)."""
-    for k in _SIZE_VARIABLES[:3]:
+    for k in _SIZE_VARIABLES:
         v = os.environ.get(k)
         if v and v.isdigit():
             return int(v)
@@ -38,6 +37,10 @@ class Serial:
     parallel = False
 
     def allgather(self, obj):
+        return [obj]
+
+    def gather(self, obj):
+        """Every rank's obj on rank 0 (a list there, None elsewhere)."""
         return [obj]
 
     def bcast(self, obj):
@@ -55,9 +58,6 @@ class Serial:
     def all(self, flag):
         return bool(flag)
 
-    def any(self, flag):
-        return bool(flag)
-
 
 class Ranks(Serial):
     """MPI ranks (an mpi4py communicator).  Reductions of scalars go through ``allgather``
@@ -71,6 +71,9 @@ class Ranks(Serial):
 
     def allgather(self, obj):
         return self.comm.allgather(obj)
+
+    def gather(self, obj):
+        return self.comm.gather(obj, root=0)
 
     def bcast(self, obj):
         return self.comm.bcast(obj, root=0)
@@ -89,9 +92,6 @@ class Ranks(Serial):
 
     def all(self, flag):
         return all(self.allgather(bool(flag)))
-
-    def any(self, flag):
-        return any(self.allgather(bool(flag)))
 
     # -- arrays --------------------------------------------------------------------------------
     def exchange(self, send, counts):
@@ -112,19 +112,12 @@ class Ranks(Serial):
                             [recv.view(np.uint8).reshape(-1), rc, rd, MPI.BYTE])
         return recv, rcounts
 
-    def sum_array(self, a):
-        """Element-wise sum over ranks: integers by Allreduce (exact), floating point added
-        in rank order (the same bits on every rank)."""
-        a = np.asarray(a)
-        if np.issubdtype(a.dtype, np.integer):
-            from mpi4py import MPI
-            a = np.ascontiguousarray(a, dtype=np.int64)
-            out = np.empty_like(a)
-            self.comm.Allreduce(a, out, op=MPI.SUM)
-            return out
-        out = None
-        for v in self.allgather(a):
-            out = np.array(v, copy=True) if out is None else out + v
+    def sum_counts(self, a):
+        """Element-wise sum over ranks of an integer array (Allreduce: exact)."""
+        from mpi4py import MPI
+        a = np.ascontiguousarray(a, dtype=np.int64)
+        out = np.empty_like(a)
+        self.comm.Allreduce(a, out, op=MPI.SUM)
         return out
 
 
@@ -174,13 +167,13 @@ def global_median(comm, a):
     if n == 0:
         return float("nan")
     bits = local.view(np.int64)
+    ends = [e for e in comm.allgather((int(bits[0]), int(bits[-1])) if bits.size else None)
+            if e is not None]
+    first, last = min(e[0] for e in ends), max(e[1] for e in ends)
 
     def kth(k):
         # smallest bit pattern b with count(bits <= b) > k
-        lo = min(v for v in comm.allgather(int(bits[0]) if bits.size else None)
-                 if v is not None)
-        hi = max(v for v in comm.allgather(int(bits[-1]) if bits.size else None)
-                 if v is not None)
+        lo, hi = first, last
         while lo < hi:
             mid = lo + (hi - lo) // 2
             if comm.sum(int(np.searchsorted(bits, mid, side="right"))) > k:

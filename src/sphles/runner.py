@@ -58,9 +58,7 @@ def check_state(sim, dt0):
         problem = None
     except SimulationError as e:
         problem = str(e)
-    comm = getattr(sim, "comm", None)
-    messages = comm.allgather(problem) if comm is not None else [problem]
-    problem = next((m for m in messages if m is not None), None)
+    problem = next((m for m in sim.comm.allgather(problem) if m is not None), None)
     if problem is not None:
         raise SimulationError(problem)
 
@@ -182,11 +180,11 @@ class Runner:
 
     def _signal_seen(self):
         """The signal any rank received (0: none): a collective decision under MPI."""
-        return self.comm.max(self._signal or 0) if self.comm.parallel else self._signal
+        return self.comm.max(self._signal or 0)
 
     def _checkpoint_due(self, last_ck):
-        due = time.perf_counter() - last_ck >= self.cfg.run.checkpoint_interval
-        return self.comm.bcast(due) if self.comm.parallel else due
+        """Rank 0's clock decides for all."""
+        return self.comm.bcast(time.perf_counter() - last_ck >= self.cfg.run.checkpoint_interval)
 
     def _snapshot_due(self):
         while self.snaps and self.snaps[0] <= self.sim.t * (1.0 + 1e-12):

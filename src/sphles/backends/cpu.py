@@ -342,13 +342,11 @@ class CPUBackend(Backend):
             self.f[k][:self.n_own] = a
 
     def to_host(self, names):
-        o = self.n_own
-        return {k: self.f[k] if self.f[k].shape[0] == o else self.f[k][:o] for k in names}
+        return {k: self.own(k) for k in names}
 
     def own(self, name):
         """The owned part of a field (a view)."""
         return self.f[name][:self.n_own]
-
 
     def array_bytes(self):
         arrays = list(self.f.values()) + [self._fbuf, self._vbuf, self._R, self._x_built,
@@ -383,21 +381,25 @@ class CPUBackend(Backend):
             self.f[k] = np.ascontiguousarray(self.f[k][order])
 
     def _build(self, R):
-        x = self.f["x"]
-        hmax = self._max(float(R.max(initial=0.0)))
+        hmax = float(R.max(initial=0.0))
         if 2.0 * hmax >= self.box_array.min():
             raise NeighbourRadiusError(hmax, self.box_array.min())
         t0 = time.perf_counter()
+        self._build_list(R, R, hmax)
+        self.add_time("neighbours", time.perf_counter() - t0)
+
+    def _build_list(self, R_own, R_all, hmax):
+        """The list of the owned particles over all particles held (search radii R_all, the
+        owned ones R_own first), on the grid of search radius hmax, and its build state."""
         cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
-        self.neighbours = nb.neighbour_list(x, R, self.box_array, cap,
+        self.neighbours = nb.neighbour_list(self.f["x"], R_all, self.box_array, cap,
                                             ids=self.f["ids"], rows=self.n_own, hmax=hmax)
         nl = self.neighbours
         self._max_row = int(np.max(nl.end - nl.start, initial=0))
-        self._R = R
-        self._x_built = x[:self.n_own].copy()
-        self._cap = R.copy()
+        self._R = R_own
+        self._x_built = self.own("x").copy()
+        self._cap = R_own.copy()
         self.list_builds += 1
-        self.add_time("neighbours", time.perf_counter() - t0)
 
     def update_neighbours(self, force=False):
         """Keep the list while it provably holds every pair that can interact, else re-sort
@@ -412,7 +414,7 @@ class CPUBackend(Backend):
                 self._cap = cap.astype(H.dtype)
                 return
         skin = 1.0 + self.skin
-        self._sort(self._max(float(H.max(initial=0.0))) * skin)
+        self._sort(float(H.max(initial=0.0)) * skin)
         self._build(self.own("H") * skin)     # H of the sorted order
 
     # -- passes ------------------------------------------------------------------------------------
@@ -433,10 +435,8 @@ class CPUBackend(Backend):
             self._build((np.maximum(self._R, H) * 1.25).astype(H.dtype))
         return int(bad)
 
-
     def volumes(self, mass):
-        o = self.n_own
-        volume_loop(self.own(mass), self.own("n"), self.f["rho"][:o], self.f["vol"][:o])
+        volume_loop(self.own(mass), self.own("n"), self.own("rho"), self.own("vol"))
         self._stale("volumes", mass=mass)
 
     def gradients(self, velocity):

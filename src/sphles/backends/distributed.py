@@ -73,7 +73,7 @@ class Layout:
         self.shift = max(0, int(total - 1).bit_length() - BUCKET_BITS)
         self.rank_of_cell = nb.morton_cell_rank(self.ncell)
         bucket = self.rank_of_cell[self.cells(x)] >> self.shift
-        counts = comm.sum_array(np.bincount(bucket, minlength=((total - 1) >> self.shift) + 1))
+        counts = comm.sum_counts(np.bincount(bucket, minlength=((total - 1) >> self.shift) + 1))
         cum = np.cumsum(counts)
         targets = (np.arange(1, comm.size) * int(cum[-1])) // comm.size
         self.bounds = np.searchsorted(cum, targets, side="right")
@@ -254,16 +254,7 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
         self._fbuf = np.zeros((FORCE_CHUNKS, o, FORCE_COLUMNS), self.dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, o), self.dtype)
         Rown = moved["R"].astype(self.dtype)
-        cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
-        self.neighbours = nb.neighbour_list(f["x"], np.concatenate([Rown, gR]),
-                                            self.box_array, cap, ids=f["ids"], rows=o,
-                                            hmax=layout.hmax)
-        nl = self.neighbours
-        self._max_row = int(np.max(nl.end - nl.start, initial=0))
-        self._R = Rown
-        self._x_built = f["x"][:o].copy()
-        self._cap = Rown.copy()
-        self.list_builds += 1
+        self._build_list(Rown, np.concatenate([Rown, gR]), layout.hmax)
         self.add_time("neighbours", time.perf_counter() - t0)
         return {k: moved[k] for k in (carry or {})}
 
@@ -281,8 +272,7 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
 
     # -- ghost rows ------------------------------------------------------------------------------
     def _ghost_rows(self, names):
-        o, s = self.n_own, self._send
-        return pack_columns([self.f[k][:o][s] for k in names])
+        return pack_columns([self.f[k][self._send] for k in names])
 
     def _set_ghosts(self, names, recv):
         o = self.n_own

@@ -26,9 +26,16 @@ def lattice(counts, spacing, rng=None, jitter=0.0, rows=None):
     ids = np.arange(a, b, dtype=np.int64)
     idx = np.unravel_index(ids, tuple(int(c) for c in counts))
     x = np.stack([(i + 0.5) * s for i, s in zip(idx, spacing)], axis=1).astype(np.float64)
-    if jitter > 0.0:
-        x += (uniform_rows(rng, x.shape, a) - 0.5) * jitter * np.asarray(spacing)
-    return x, ids
+    return jittered(x, ids, rng, jitter, spacing), ids
+
+
+def jittered(x0, ids, rng, jitter, spacing):
+    """Lattice positions x0 (of the particles ``ids``, consecutive) displaced by up to
+    jitter/2 spacings per axis, with the random draws of those rows of the whole state."""
+    if not jitter > 0.0:
+        return x0
+    first = int(ids[0]) if len(ids) else 0
+    return x0 + (uniform_rows(rng, x0.shape, first) - 0.5) * jitter * np.asarray(spacing)
 
 
 def uniform_rows(rng, shape, first_row):
@@ -65,8 +72,7 @@ def taylor_green(cfg, rows=None):
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 16.0
                        * (np.cos(2 * X) + np.cos(2 * Y)) * (np.cos(2 * Z) + 2.0),
                        6.0 * f.rho_ref * V0 ** 2 / 16.0)
-    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
-              if c.jitter > 0 else 0.0)
+    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
     return _finish(x, v, rho, dx ** 3, (L, L, L), c.velocity_offset, ids)
 
 
@@ -110,8 +116,7 @@ def taylor_green_2d(cfg, rows=None):
                  axis=1)
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 4.0 * (np.cos(2 * X) + np.cos(2 * Y)),
                        2.0 * f.rho_ref * V0 ** 2 / 4.0)
-    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
-              if c.jitter > 0 else 0.0)
+    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
     return _finish(x, v, rho, dx ** 3, (L, L, c.layers * dx), c.velocity_offset, ids)
 
 
@@ -128,8 +133,7 @@ def sound_wave(cfg, rows=None):
     rho = f.rho_ref * (1.0 + A * s)
     v = np.zeros_like(x0)
     v[:, 0] = f.c_s * A * s
-    x = x0 + ((uniform_rows(rng, x0.shape, ids[:1].sum()) - 0.5) * c.jitter * dx
-              if c.jitter > 0 else 0.0)
+    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
     return _finish(x, v, rho, dx ** 3, (1.0, c.layers * dx, c.layers * dx), c.velocity_offset,
                    ids)
 

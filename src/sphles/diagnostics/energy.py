@@ -1,7 +1,7 @@
 """Volume-averaged energy and dissipation (paper section 4; docs/method.md section 8)."""
 import numpy as np
 
-from ..parallel import Serial, global_median
+from ..parallel import global_median
 
 
 def kinetic_energy(m, v, box_volume):
@@ -32,5 +32,6 @@ def series_row(sim):
         # energy budget (docs/diagnostics.md): barotropic internal energy, total, the
         # particles' volume against the box, and the face closure error
         "e_int": e_int, "e_tot": e_v + e_int, "volume_ratio": s["volume"] / V,
-        "closure_median": global_median(getattr(sim, "comm", Serial()), closure), "closure_max": s["closure_max"],
+        "closure_median": global_median(sim.comm, closure),
+        "closure_max": s["closure_max"],
     }

@@ -16,7 +16,6 @@ from .gather import SERIAL, gather_chunks, rank_offset
 from .snapshots import SnapshotError
 
 FORMAT = "sphles-checkpoint-1"
-ARRAYS = CHECKPOINT_FIELDS + ("box",)
 #: The CPU backend's Verlet-list build state (radii and positions at the build), needed to
 #: resume bit for bit on the CPU; absent in checkpoints of backends that keep no list.
 OPTIONAL_ARRAYS = ("R", "x_built")
@@ -35,10 +34,6 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
     # the build state of a backend may be one value (the CUDA grid's radius): written whole
     whole = {k: a for k, a in arrays.items() if a.ndim == 0 or a.shape[0] != n_local}
     per_particle = {k: a for k, a in arrays.items() if k not in whole}
-    # a rank that has no list state while others have (never, in practice) drops it for all
-    have = comm.allgather(sorted(per_particle))
-    common = set.intersection(*(set(h) for h in have))
-    per_particle = {k: a for k, a in per_particle.items() if k in common}
     offset, n = rank_offset(comm, len(per_particle["x"]))
     rows = offset + np.arange(len(per_particle["x"]))
     if comm.rank != 0:

@@ -25,14 +25,14 @@ def id_rows(comm, ids):
     0..N-1 (every case's lattice labels) are their own rows; other labels are ranked on
     rank 0 (their ids only)."""
     ids = np.asarray(ids, dtype=np.int64)
-    n_total = comm.sum(len(ids))
-    lo = min((v for v in comm.allgather(int(ids.min()) if len(ids) else None)
-              if v is not None), default=0)
-    hi = max((v for v in comm.allgather(int(ids.max()) if len(ids) else None)
-              if v is not None), default=-1)
+    ranges = comm.allgather((len(ids), int(ids.min()), int(ids.max())) if len(ids)
+                            else (0, None, None))
+    n_total = sum(r[0] for r in ranges)
+    lo = min((r[1] for r in ranges if r[0]), default=0)
+    hi = max((r[2] for r in ranges if r[0]), default=-1)
     if lo == 0 and hi == n_total - 1:
         return ids, n_total
-    parts = comm.allgather(ids) if comm.parallel else [ids]
+    parts = comm.allgather(ids)
     everything = np.concatenate(parts)
     rank = np.empty(len(everything), dtype=np.int64)
     rank[np.argsort(everything, kind="stable")] = np.arange(len(everything))
@@ -52,7 +52,7 @@ def gather_chunks(comm, rows, arrays, n_total, write_block, chunk=CHUNK_ROWS):
         lo, hi = np.searchsorted(srows, a), np.searchsorted(srows, b)
         sel = perm[lo:hi]
         part = (srows[lo:hi] - a, {k: v[sel] for k, v in arrays.items()})
-        parts = [part] if not comm.parallel else comm.comm.gather(part, root=0)
+        parts = comm.gather(part)
         if comm.rank != 0:
             continue
         block = {}

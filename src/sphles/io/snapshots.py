@@ -16,7 +16,7 @@ import numpy as np
 
 from ..scheme import FIELDS
 from .atomic import atomic_path
-from .gather import SERIAL, gather_chunks, id_rows
+from .gather import gather_chunks, id_rows
 
 REQUIRED = ("Coordinates", "Velocities", "Masses")
 
@@ -28,7 +28,7 @@ class SnapshotError(ValueError):
 def write_snapshot(path, sim):
     """Write the simulation's current state to ``path`` atomically (collective under MPI:
     every rank calls it, rank 0 writes)."""
-    comm = getattr(sim, "comm", SERIAL)
+    comm = sim.comm
     names = [fd.name for fd in FIELDS if fd.snapshot is not None]
     arrays = dict(zip(names, sim.host(*names)))
     rows, n = id_rows(comm, arrays["ids"])

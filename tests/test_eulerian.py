@@ -5,9 +5,9 @@ import numpy as np
 
 from sphles import Simulation
 from sphles.cases import make_initial_state
-from sphles.physics.flux import reconstruct_pair
+from sphles.physics.flux import _scaled_lab_jump, reconstruct_pair
 from sphles.physics.gradients import LIMITER_CONSTANTS
-from sphles.physics.riemann import hllc_lab_flux, kt_lab_flux
+from sphles.physics.riemann import UPWIND_CONSTANT, UPWIND_JUMP, hllc_lab_flux, kt_lab_flux
 
 from conftest import kinetic_energy
 
@@ -97,11 +97,11 @@ def test_eulerian_sound_wave_speed(cfg_factory):
     assert abs(speed - 1.0) < 0.01
 
 
-def _eulerian_tgv2d_rate(cfg_factory, n):
+def _eulerian_tgv2d_rate(cfg_factory, n, *extra):
     nu = 0.05
     cfg = cfg_factory("case.name=taylor_green_2d", f"case.n={n}", "case.layers=8",
                       "case.velocity=0.2", "fluid.c_s=2.0", "fluid.p_ref=1.0",
-                      f"fluid.eta={nu}", "scheme.frame=eulerian")
+                      f"fluid.eta={nu}", "scheme.frame=eulerian", *extra)
     sim = Simulation(cfg)
     ts, es = [], []
     while sim.t < 1.0 - 1e-12:
@@ -114,8 +114,8 @@ def _eulerian_tgv2d_rate(cfg_factory, n):
 
 
 def test_eulerian_viscous_2d_taylor_green_decay(cfg_factory):
-    """Exact rate 4 nu k^2 (k = 1), Ma = 0.1, nu = 0.05.  Measured error: 25 % at 16 and
-    4.3 % at 32 particles per 2 pi (numerical dissipation of the Riemann solver and the
+    """Exact rate 4 nu k^2 (k = 1), Ma = 0.1, nu = 0.05.  Measured error: 16 % at 16 and
+    2.0 % at 32 particles per 2 pi (numerical dissipation of the Riemann solver and the
     viscous limiter); we require < 6 % at 32 and that the error falls with resolution."""
     r16 = _eulerian_tgv2d_rate(cfg_factory, 16)
     r32 = _eulerian_tgv2d_rate(cfg_factory, 32)
@@ -134,3 +134,46 @@ def test_kt_more_dissipative_than_hllc(cfg_factory):
             res[r, frame] = kinetic_energy(sim)
     assert res["kt", "eulerian"] < res["hllc", "eulerian"]
     assert res["kt", "lagrangian"] < res["hllc", "lagrangian"]
+
+
+def test_eulerian_upwind_scaling_of_the_lab_flux():
+    """The Eulerian face's velocity jump scaled about its mean, every component (Thornber
+    et al. 2008): identity at z = 1 (the paper's default, bit for bit); for a weak symmetric
+    collision the HLLC normal momentum flux carries z rho c u, the O(c) upwind term, up to
+    HLLC's second-order error."""
+    n = (0.6, 0.0, 0.8)
+    vL, vR = (0.3, -0.2, 0.5), (0.1, 0.4, -0.3)
+    va, vb = (0.35, -0.25, 0.6), (0.05, 0.45, -0.4)
+    same = _scaled_lab_jump(*va, *vb, *vL, *vR, *n, 1.0, UPWIND_CONSTANT, 1.0)
+    assert same == (*vL, *vR)
+    for z in (0.0, 0.3):
+        s = np.array(_scaled_lab_jump(*va, *vb, *vL, *vR, *n, z, UPWIND_CONSTANT, 1.0))
+        assert np.allclose(0.5 * (s[:3] + s[3:]), 0.5 * (np.add(vL, vR)), atol=1e-15)
+        assert np.allclose(s[:3] - s[3:], z * np.subtract(vL, vR), atol=1e-15)
+    rho, p, c, u = 1.0, 6.25, 5.0, 1e-3
+    nv = np.array(n)
+    for z in (0.0, 0.25, 1.0):
+        s = _scaled_lab_jump(*(u * nv), *(-u * nv), *(u * nv), *(-u * nv), *n, z,
+                             UPWIND_CONSTANT, 1.0)
+        f = np.array(hllc_lab_flux(rho, *s[:3], p, rho, *s[3:], p, *n, c))
+        assert abs(f[1:] @ nv - p - z * rho * c * u) <= 3.0 * rho * u * u
+    # the jump switch: a face jump larger than the pair's own difference keeps z = 1 (noise),
+    # one a tenth of it gets the floor
+    mid, half = 0.5 * np.add(vL, vR), 0.5 * np.subtract(vL, vR)
+    close = (*(mid + 0.5 * half), *(mid - 0.5 * half))
+    assert _scaled_lab_jump(*close, *vL, *vR, *n, 0.0, UPWIND_JUMP, 1.0) == (*vL, *vR)
+    far = (*(mid + 10 * half), *(mid - 10 * half))
+    s = np.array(_scaled_lab_jump(*far, *vL, *vR, *n, 0.2, UPWIND_JUMP, 1.0))
+    assert np.allclose(s[:3] - s[3:], 0.2 * np.subtract(vL, vR), atol=1e-15)
+
+
+def test_eulerian_low_mach_variant_cuts_the_numerical_dissipation_of_the_2d_decay(cfg_factory):
+    """examples/taylor_green_low_mach_eulerian.toml's scheme (jump switch with floor 0 and
+    the two-point viscous face gradient; docs/results.md): at 16 particles per 2 pi the
+    Eulerian paper scheme decays 16 % too fast, the variant within 5 % (measured +3.4 %)."""
+    paper = _eulerian_tgv2d_rate(cfg_factory, 16) - 1.0
+    low_mach = _eulerian_tgv2d_rate(cfg_factory, 16, 'scheme.upwind_switch="jump"',
+                                    "scheme.upwind_scale=0.0",
+                                    'scheme.viscous_limiter="energy"') - 1.0
+    assert abs(low_mach) < 0.05
+    assert abs(low_mach) < 0.5 * abs(paper)

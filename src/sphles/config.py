@@ -129,10 +129,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                   "configurations mean energy/none",
                                   choices=("gizmo", "energy", "none"),
                                   legacy={True: "energy", False: "none"}),
-        "upwind_scale": Option(float, 1.0, "z in [0, 1]: scales the face-frame velocity jump "
-                               "of the Lagrangian Riemann problem, i.e. the O(rho c_s) upwind "
-                               "dissipation of p* (Thornber et al. 2008; docs/method.md "
-                               "section 4); 1 = HLLC as in GIZMO and the paper",
+        "upwind_scale": Option(float, 1.0, "z in [0, 1]: scales the reconstructed velocity jump "
+                               "of the face's Riemann problem, i.e. the O(rho c_s) upwind "
+                               "dissipation (Thornber et al. 2008; docs/method.md section 4; "
+                               "the face-frame normal jump in the Lagrangian frame, every "
+                               "component in the Eulerian); 1 = HLLC as in GIZMO and the paper",
                                lo=0.0, hi=1.0),
         "upwind_switch": Option(str, "none", "local switch of the upwind scale: none "
                                 "(upwind_scale everywhere) or jump (full upwinding where the "
@@ -317,13 +318,6 @@ def _cross_checks(cfg: Config):
         cfg.run.snapshot_times = [t for t in cfg.run.snapshot_times if t <= cfg.run.t_end]
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
-    if ((cfg.scheme.upwind_scale != 1.0 or cfg.scheme.upwind_switch != "none")
-            and cfg.scheme.frame != "lagrangian"):
-        key, val = (("upwind_scale", f"{cfg.scheme.upwind_scale:g}")
-                    if cfg.scheme.upwind_scale != 1.0
-                    else ("upwind_switch", repr(cfg.scheme.upwind_switch)))
-        raise ConfigError(f"scheme.{key} = {val}: only the Lagrangian frame's Riemann "
-                          f"problem has it (scheme.frame = {cfg.scheme.frame!r})")
     from .sfs import load_plugin, model_names
     if cfg.sfs.plugin:
         try:

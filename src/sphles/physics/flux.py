@@ -97,6 +97,9 @@ def pair_flux(dx, dy, dz, r, kid,
                                   hx, hy, hz, psi1, psi2, False, fo)
     dm = 0.0
     if frame == FRAME_EULERIAN:
+        vx_L, vy_L, vz_L, vx_R, vy_R, vz_R = _scaled_lab_jump(
+            vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz,
+            upwind_scale, upwind_switch, upwind_threshold)
         if riemann == RIEMANN_KT:
             fm, px, py, pz = kt_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R,
                                          vz_R, p_R, nx, ny, nz, c_s)
@@ -151,6 +154,26 @@ def _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz, factor):
     """riemann.pressure_cap of the pair from its particle states."""
     return pressure_cap(Pa[2], Pa[3], Pb[2], Pb[3], Pb[4] - Pa[4], Pb[5] - Pa[5],
                         Pb[6] - Pa[6], dx / r, dy / r, dz / r, nx, ny, nz, factor)
+
+
+@physics
+def _scaled_lab_jump(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L, vx_R, vy_R, vz_R,
+                     nx, ny, nz, z_min, switch, threshold):
+    """The reconstructed face velocities of a fixed (Eulerian) face with their jump scaled
+    by the upwind factor z about their mean, every component (Thornber et al. 2008, eq. 8,
+    the finite-volume form of :func:`riemann.scaled_jump_velocities`); z from
+    :func:`riemann.upwind_factor` with the normal jump and the pair's normal difference
+    (v_b - v_a).n as the sensor.  Unchanged for z = 1 (the defaults)."""
+    vnL = vx_L * nx + vy_L * ny + vz_L * nz
+    vnR = vx_R * nx + vy_R * ny + vz_R * nz
+    dv_pair = (vxb - vxa) * nx + (vyb - vya) * ny + (vzb - vza) * nz
+    z = upwind_factor(vnL, vnR, dv_pair, z_min, switch, threshold)
+    if z == 1.0:
+        return vx_L, vy_L, vz_L, vx_R, vy_R, vz_R
+    vx_L, vx_R = scaled_jump_velocities(vx_L, vx_R, z)
+    vy_L, vy_R = scaled_jump_velocities(vy_L, vy_R, z)
+    vz_L, vz_R = scaled_jump_velocities(vz_L, vz_R, z)
+    return vx_L, vy_L, vz_L, vx_R, vy_R, vz_R
 
 
 @physics

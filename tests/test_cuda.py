@@ -124,8 +124,9 @@ def test_resume_on_cuda_is_bit_for_bit(tmp_path, in_repo):
     assert (ref / "series.csv").read_text() == (out / "series.csv").read_text()
 
 
-@pytest.mark.parametrize("variant", [(), ('scheme.upwind_switch="jump"', "scheme.upwind_scale=0.0",
-                                     'scheme.viscous_limiter="energy"')])
+@pytest.mark.parametrize("variant", [
+    (), ("scheme.upwind_scale=0.0", 'scheme.viscous_limiter="energy"'),
+    ('scheme.upwind_switch="jump"', "scheme.upwind_scale=0.2")])
 def test_eulerian_frame_step_matches_cpu(variant):
     cpu, gpu = _pair("scheme.frame=eulerian", *variant)
     cpu.step()

@@ -168,12 +168,11 @@ def test_eulerian_upwind_scaling_of_the_lab_flux():
 
 
 def test_eulerian_low_mach_variant_cuts_the_numerical_dissipation_of_the_2d_decay(cfg_factory):
-    """examples/taylor_green_low_mach_eulerian.toml's scheme (jump switch with floor 0 and
+    """examples/taylor_green_low_mach_eulerian.toml's scheme (no velocity upwind term and
     the two-point viscous face gradient; docs/results.md): at 16 particles per 2 pi the
-    Eulerian paper scheme decays 16 % too fast, the variant within 5 % (measured +3.4 %)."""
+    Eulerian paper scheme decays 16 % too fast, the variant within 5 % (measured -1.3 %)."""
     paper = _eulerian_tgv2d_rate(cfg_factory, 16) - 1.0
-    low_mach = _eulerian_tgv2d_rate(cfg_factory, 16, 'scheme.upwind_switch="jump"',
-                                    "scheme.upwind_scale=0.0",
+    low_mach = _eulerian_tgv2d_rate(cfg_factory, 16, "scheme.upwind_scale=0.0",
                                     'scheme.viscous_limiter="energy"') - 1.0
     assert abs(low_mach) < 0.05
     assert abs(low_mach) < 0.5 * abs(paper)

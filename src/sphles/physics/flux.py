@@ -57,8 +57,9 @@ def pair_flux(dx, dy, dz, r, kid,
     included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt is the step the rates
     are for (used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
     on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
-    velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`),
-    as a floor under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).
+    velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`)
+    and the whole velocity jump of the Eulerian one (:func:`_scaled_lab_jump`), as a floor
+    under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).
     ``p_offset`` is subtracted from the face pressure of the momentum flux (0: as GIZMO;
     p_ref: ``scheme.flux_pressure = "relative"``): a uniform pressure exerts no net force on
     a closed volume, so in the continuum nothing changes, while discretely the force

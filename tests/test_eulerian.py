@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from sphles import Simulation
 from sphles.cases import make_initial_state
@@ -45,9 +46,14 @@ def test_tolerance_zero_clips_faces_between_particle_value_and_midpoint():
                             False, False) == (1.5, 1.5)
 
 
-def test_eulerian_conserves_mass_and_momentum(cfg_factory):
+#: the scheme of examples/taylor_green_low_mach_eulerian.toml beyond the frame
+LOW_MACH_EULERIAN = ("scheme.upwind_scale=0.0", 'scheme.viscous_limiter="energy"')
+
+
+@pytest.mark.parametrize("variant", [(), LOW_MACH_EULERIAN])
+def test_eulerian_conserves_mass_and_momentum(cfg_factory, variant):
     cfg = cfg_factory("case.name=uniform", "case.n=10", "scheme.frame=eulerian",
-                      "fluid.c_s=1.0", "fluid.p_ref=0.25", "fluid.eta=0.01")
+                      "fluid.c_s=1.0", "fluid.p_ref=0.25", "fluid.eta=0.01", *variant)
     st = make_initial_state(cfg)
     rng = np.random.default_rng(5)
     st.v = rng.normal(size=st.v.shape) * 0.2
@@ -65,10 +71,12 @@ def test_eulerian_conserves_mass_and_momentum(cfg_factory):
     assert np.max(np.abs(P1 - P0)) < 1e-13 * np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1))
 
 
-def test_eulerian_free_stream_preservation(cfg_factory):
+@pytest.mark.parametrize("variant", [(), LOW_MACH_EULERIAN])
+def test_eulerian_free_stream_preservation(cfg_factory, variant):
     U = [0.4, -0.3, 0.2]
     cfg = cfg_factory("case.name=uniform", "case.n=10", "scheme.frame=eulerian",
-                      f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]", "fluid.eta=0.01")
+                      f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]", "fluid.eta=0.01",
+                      *variant)
     sim = Simulation(cfg)
     rho0 = sim.fields["rho"].copy()        # uniform (the lattice sum of W is 1.0019/dx^3)
     assert np.ptp(rho0) < 1e-13
@@ -172,7 +180,6 @@ def test_eulerian_low_mach_variant_cuts_the_numerical_dissipation_of_the_2d_deca
     the two-point viscous face gradient; docs/results.md): at 16 particles per 2 pi the
     Eulerian paper scheme decays 16 % too fast, the variant within 5 % (measured -1.3 %)."""
     paper = _eulerian_tgv2d_rate(cfg_factory, 16) - 1.0
-    low_mach = _eulerian_tgv2d_rate(cfg_factory, 16, "scheme.upwind_scale=0.0",
-                                    'scheme.viscous_limiter="energy"') - 1.0
+    low_mach = _eulerian_tgv2d_rate(cfg_factory, 16, *LOW_MACH_EULERIAN) - 1.0
     assert abs(low_mach) < 0.05
     assert abs(low_mach) < 0.5 * abs(paper)

@@ -46,3 +46,12 @@ def test_round_trip_and_docs():
     md = schema_markdown()
     assert "| `n_ngb` |" in md and "| `filter_width` |" in md
     assert (ROOT / "docs" / "configuration.md").read_text().strip() == md.strip()
+
+
+def test_upwind_threshold_range():
+    """The jump switch's threshold may exceed 1 (a weaker switch), up to 10."""
+    assert load_config(None, ["scheme.upwind_threshold=4.0"]).scheme.upwind_threshold == 4.0
+    with pytest.raises(ConfigError, match="scheme.upwind_threshold"):
+        load_config(None, ["scheme.upwind_threshold=11.0"])
+    with pytest.raises(ConfigError, match="scheme.upwind_threshold"):
+        load_config(None, ["scheme.upwind_threshold=0.0"])

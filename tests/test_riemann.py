@@ -100,7 +100,11 @@ def test_upwind_jump_switch():
 
 
 def test_upwind_jump_switch_threshold():
-    """A threshold below 1 reaches full upwinding at a smaller jump."""
+    """A threshold below 1 reaches full upwinding at a smaller jump, one above 1 at a
+    larger."""
     assert abs(upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP, 1.0) - 0.5) < 1e-15
     assert upwind_factor(0.05, -0.05, 0.2, 0.0, UPWIND_JUMP, 0.5) == 1.0
     assert abs(upwind_factor(0.02, -0.02, 0.2, 0.0, UPWIND_JUMP, 0.5) - 0.4) < 1e-15
+    # above 1 the switch is weakened: a face jump equal to the pair's difference gets 1/4
+    assert abs(upwind_factor(0.1, -0.1, 0.2, 0.0, UPWIND_JUMP, 4.0) - 0.25) < 1e-15
+    assert upwind_factor(0.5, -0.5, 0.2, 0.0, UPWIND_JUMP, 4.0) == 1.0

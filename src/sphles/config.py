@@ -142,8 +142,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                 "the floor elsewhere)", choices=("none", "jump")),
         "upwind_threshold": Option(float, 1.0, "jump switch: the ratio theta (face jump / "
                                    "pair difference) at which the face gets the full upwind "
-                                   "term (z = min(1, max(upwind_scale, theta / threshold)))",
-                                   lo=0.0, lo_open=True, hi=1.0),
+                                   "term (z = min(1, max(upwind_scale, theta / threshold)); "
+                                   "above 1 the switch never gives full upwinding at a "
+                                   "monotone face)",
+                                   lo=0.0, lo_open=True, hi=10.0),
         "flux_pressure": Option(str, "absolute", "pressure in the momentum flux: absolute "
                                 "(p*, as GIZMO) or relative (p* - p_ref: removes the force "
                                 "p_ref sum_j A_ij of faces that do not close; the same in the "

@@ -67,9 +67,10 @@ def upwind_factor(v_L, v_R, dv_pair, z_min, switch, threshold):
     """z of :func:`scaled_jump_velocities`.  ``none``: z = z_min everywhere.  ``jump``: the
     ratio theta = |v_R - v_L| / |dv_pair| of the reconstructed jump at the face to the pair's
     own normal velocity difference, z = min(1, max(z_min, theta / threshold)) (threshold
-    in (0, 10]; smaller switches to full upwinding earlier, larger weakens the switch): where the gradients
-    describe the pair (smooth flow) the jump is second order and theta small; where they do
-    not (particle noise) theta ~ 1 and the face keeps the full upwind term.  (A local
+    in (0, 10]; smaller switches to full upwinding earlier, larger weakens the switch):
+    where the gradients describe the pair (smooth flow) the jump is second order and theta
+    small; where they do not (particle noise) theta ~ 1 and the face keeps the full upwind
+    term.  (A local
     switch in the spirit of Thornber et al. 2008, with a Galilean-invariant sensor.)"""
     if switch == UPWIND_CONSTANT:
         return z_min

@@ -6,7 +6,8 @@ GIZMO run plus any overrides, and tables e_v(t) and the relative difference.
     python benchmarks/gizmo_compare.py --pair p25_re100 --table runs/gizmo/p25_re100_*
 
 Pairs: p25_re100 (GIZMO p = 24.975 rho^1.001, sphles p_ref = 25), gamma4_re100 (GIZMO
-p = 6.25 rho^4, sphles p_ref = 6.25, the paper's EOS) and the same at Re = 1e4.
+p = 6.25 rho^4, sphles p_ref = 6.25, the paper's EOS), tait4_re100 (the same GIZMO run,
+sphles with GIZMO's EOS: fluid.gamma = 4) and the same at Re = 1e4.
 """
 import argparse
 import subprocess
@@ -23,6 +24,12 @@ PAIRS = {
     "gamma4_re100": ("gizmo_re100_n24_gamma4", ["fluid.p_ref=6.25", "fluid.eta=0.01"], 10.0),
     "p25_re1e4": ("gizmo_re1e4_n24_p25", ["fluid.p_ref=25.0", "fluid.eta=1e-4"], 14.0),
     "gamma4_re1e4": ("gizmo_re1e4_n24_gamma4", ["fluid.p_ref=6.25", "fluid.eta=1e-4"], 14.0),
+    # GIZMO's own EOS p = 6.25 rho^4 in sphles (fluid.gamma = 4, the Tait form with
+    # p_ref = rho_ref c_s^2 / gamma): the like-for-like version of the gamma4 pairs
+    "tait4_re100": ("gizmo_re100_n24_gamma4",
+                    ["fluid.p_ref=6.25", "fluid.gamma=4", "fluid.eta=0.01"], 10.0),
+    "tait4_re1e4": ("gizmo_re1e4_n24_gamma4",
+                    ["fluid.p_ref=6.25", "fluid.gamma=4", "fluid.eta=1e-4"], 14.0),
 }
 TIMES = {10.0: (1, 2, 4, 6, 8, 10), 14.0: (1, 2, 5, 9, 12, 14)}
 

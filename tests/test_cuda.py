@@ -76,8 +76,9 @@ def test_every_pass_matches_cpu_at_the_first_evaluation():
         assert gpu.summary[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
 
 
-def test_three_steps_match_cpu_and_conserve_mass_and_momentum():
-    cpu, gpu = _pair()
+@pytest.mark.parametrize("variant", [(), ("fluid.gamma=4",)])    # the linear EOS; Tait
+def test_three_steps_match_cpu_and_conserve_mass_and_momentum(variant):
+    cpu, gpu = _pair(*variant)
     m0 = gpu.state.m[np.argsort(gpu.state.ids)].copy()
     p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
     scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))

@@ -10,7 +10,7 @@ from sphles import Simulation, load_config
 from sphles.cases import make_initial_state
 from sphles.config import ConfigError
 from sphles.diagnostics.energy import series_row
-from sphles.physics.eos import barotropic_internal_energy
+from sphles.physics.eos import barotropic_internal_energy, barotropic_pressure
 from sphles.physics.flux import pair_flux
 from sphles.physics.geometry import face_closure_error, neighbour_factor
 from sphles.physics.gradients import positivity_factor
@@ -168,13 +168,14 @@ def test_face_closure_error_of_a_one_sided_stencil_triggers_the_safeguards():
 
 def test_leaky_face_uses_first_order_states():
     """0.5 (FCE_a + FCE_b) > 1: the pair's flux is the one of zero gradients."""
-    P = lambda rho, vx, fce: (0.01, 1.0, rho, 6.25 + 25 * (rho - 1), vx, 0.0, 0.0, 0.01, fce)
+    P = lambda rho, vx, fce: (0.01, 1.0, rho, 6.25 + 25 * (rho - 1), vx, 0.0, 0.0, 0.01, fce,
+                              5.0)
     B = (100.0, 0.0, 0.0, 100.0, 0.0, 100.0)
     g = (3.0, 0.0, 0.0)
     J = (1.0,) + (0.0,) * 8
     z3, z9 = (0.0,) * 3, (0.0,) * 9
     args = (0.3, 0.0, 0.0, 0.3, 0)
-    tail = (5.0, 0.0, 0, 0, 0.5, 0.375, 0, 0, 0.0, 1.0, 1.0, 0, 1.0, 0.0)
+    tail = (0.0, 0, 0, 0.5, 0.375, 0, 0, 0.0, 1.0, 1.0, 0, 1.0, 0.0)
     leaky = pair_flux(*args, P(1.0, 0.0, 1.5), B, g, g, J, 0.0,
                       P(1.01, 0.1, 1.5), B, g, g, J, 0.0, *tail)
     first = pair_flux(*args, P(1.0, 0.0, 0.0), B, z3, z3, z9, 0.0,
@@ -200,7 +201,7 @@ def test_energy_budget_columns(cfg_factory):
     V = float(np.prod(sim.box))
     m, rho, vol, closure = sim.host("m", "rho", "vol", "closure")
     fl = cfg.fluid
-    e_int = sum(mi * barotropic_internal_energy(r, fl.rho_ref, fl.p_ref, fl.c_s)
+    e_int = sum(mi * barotropic_internal_energy(r, fl.rho_ref, fl.p_ref, fl.c_s, fl.gamma)
                 for mi, r in zip(m, rho)) / V
     assert abs(row["e_int"] - e_int) < 1e-12 * max(abs(e_int), 1e-12)
     assert abs(row["e_tot"] - row["e_v"] - row["e_int"]) < 1e-15
@@ -211,16 +212,18 @@ def test_energy_budget_columns(cfg_factory):
     assert 0.99 < row["volume_ratio"] < 1.0
 
 
-def test_internal_energy_is_the_work_of_compression():
-    """du/drho = p/rho^2 (finite difference) and u(rho_ref) = 0."""
-    args = (1.0, 6.25, 5.0)
+@pytest.mark.parametrize("gamma", [1.0, 1.001, 4.0, 7.0])
+def test_internal_energy_is_the_work_of_compression(gamma):
+    """du/drho = p/rho^2 (finite difference) and u(rho_ref) = 0, for the linear EOS and the
+    Tait form."""
+    args = (1.0, 6.25, 5.0, gamma)
     assert barotropic_internal_energy(1.0, *args) == 0.0
     for rho in (0.9, 1.0, 1.07):
         h = 1e-6
         du = (barotropic_internal_energy(rho + h, *args)
               - barotropic_internal_energy(rho - h, *args)) / (2 * h)
-        p = 6.25 + 25.0 * (rho - 1.0)
-        assert abs(du - p / rho ** 2) < 1e-7
+        p = barotropic_pressure(rho, *args)
+        assert abs(du - p / rho ** 2) < 1e-7 * max(1.0, abs(p))
 
 
 def test_gizmo_reference_series_ship_with_the_package():

@@ -101,6 +101,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "p_ref": Option(float, 6.25, "reference pressure p_ref (a noise-control knob in "
                         "MFM; the paper uses rho_ref c_s^2 / 4)", lo=0.0),
         "eta": Option(float, 1e-4, "dynamic viscosity eta (Re = rho V0 L / eta)", lo=0.0),
+        "gamma": Option(float, 1.0, "exponent of the barotropic EOS: 1 is the paper's linear "
+                        "p = p_ref + c_s^2 (rho - rho_ref); otherwise the Tait form p = p_ref "
+                        "+ (rho_ref c_s^2/gamma)((rho/rho_ref)^gamma - 1), sound speed "
+                        "c_s (rho/rho_ref)^((gamma-1)/2) (p_ref = rho_ref c_s^2/gamma: the "
+                        "polytrope K rho^gamma, e.g. GIZMO's 6.25 rho^4)", lo=0.0,
+                        lo_open=True, hi=10.0),
     },
     "scheme": {
         "kernel": Option(str, "wendland_c4", "smoothing kernel",

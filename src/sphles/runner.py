@@ -27,6 +27,7 @@ from .io.series import COLUMNS, SeriesWriter
 from .io.snapshots import SnapshotError, snapshot_name, write_snapshot
 from .io.xdmf import write_series_xdmf, write_snapshot_xdmf
 from .parallel import world
+from .physics.eos import barotropic_pressure
 
 CHECKPOINT = "checkpoint.h5"
 RUN_FILES = ("config.toml", "series.csv", CHECKPOINT)
@@ -46,8 +47,8 @@ def check_state(sim, dt0):
     reduction is global; under MPI the message is the first rank's (the same on all)."""
     run, fl, s = sim.cfg.run, sim.cfg.fluid, sim.summary
     lo, hi = (b * fl.rho_ref for b in run.density_band)
-    p_lo = fl.p_ref + fl.c_s ** 2 * (s["rho_min"] - fl.rho_ref)
-    p_hi = fl.p_ref + fl.c_s ** 2 * (s["rho_max"] - fl.rho_ref)
+    p_lo = float(barotropic_pressure(s["rho_min"], fl.rho_ref, fl.p_ref, fl.c_s, fl.gamma))
+    p_hi = float(barotropic_pressure(s["rho_max"], fl.rho_ref, fl.p_ref, fl.c_s, fl.gamma))
     if (s["non_finite"] == 0 and lo <= s["rho_min"] and s["rho_max"] <= hi
             and (not run.pressure_band
                  or (run.pressure_band[0] <= p_lo and p_hi <= run.pressure_band[1]))
@@ -84,7 +85,8 @@ def _check_local_state(sim, dt0, lo, hi):
                                   f"{int(st.ids[i])} outside run.density_band "
                                   f"[{lo:g}, {hi:g}] ({what})")
     if run.pressure_band:
-        p = fl.p_ref + fl.c_s ** 2 * (rho - fl.rho_ref)
+        p = barotropic_pressure(np.asarray(rho, dtype=np.float64), fl.rho_ref, fl.p_ref,
+                                fl.c_s, fl.gamma)
         plo, phi = run.pressure_band
         i = int(np.argmin(p)) if p.min() < plo else int(np.argmax(p))
         if not plo <= p[i] <= phi:

@@ -142,7 +142,7 @@ class SchemeParams(NamedTuple):
     p_cap_factor: float      # factor on the bound of p* (riemann.pressure_cap)
     rho_ref: float           # EOS rho_ref
     p_ref: float             # EOS p_ref
-    c_s: float               # sound speed
+    c_s: float               # sound speed (at rho_ref)
     eta: float               # dynamic viscosity
     visc_mode: int           # face viscosity average (viscosity.VISCOSITY_AVERAGES)
     visc_limit: int          # viscous limiter (viscosity.VISCOUS_LIMITERS)
@@ -155,6 +155,7 @@ class SchemeParams(NamedTuple):
     upwind_switch: int = 0   # riemann.UPWIND_SWITCHES
     upwind_threshold: float = 1.0  # theta at which the jump switch reaches full upwinding
     p_offset: float = 0.0    # subtracted from the flux pressure (flux.pair_flux)
+    gamma: float = 1.0       # EOS exponent (physics/eos.py; 1: the paper's linear EOS)
     dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
 
 
@@ -178,7 +179,8 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         upwind_scale=float(sc.upwind_scale),
         upwind_switch=UPWIND_SWITCHES[sc.upwind_switch],
         upwind_threshold=float(sc.upwind_threshold),
-        p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0)
+        p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0,
+        gamma=float(fl.gamma))
 
 
 def lattice_smoothing_length(box, n, n_ngb):

@@ -81,7 +81,7 @@ def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J
             acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
                                 (rho[j], v[j, 0], v[j, 1], v[j, 2]))
         out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p,
-                              prm.rho_ref, prm.p_ref, prm.c_s)
+                              prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
         store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
 
 
@@ -115,18 +115,17 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
     """
     n = start.shape[0]
     T = fbuf.shape[0]
-    c2 = 2.0 * prm.c_s
     for c in prange(T):
         for i in range(n):
             for q in range(FORCE_COLUMNS):
                 fbuf[c, i, q] = 0.0
-            vbuf[c, i] = c2
+            vbuf[c, i] = 0.0
         for i in range(c * n // T, (c + 1) * n // T):
             Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                            prm.p_ref, prm.c_s)
+                            prm.p_ref, prm.c_s, prm.gamma)
             idi = ids[i]
             fm = fx = fy = fz = ax = ay = az = aa = 0.0
-            vs = c2
+            vs = 2.0 * Si[0][9]     # a particle without neighbours: v_sig = 2 c_i
             for k in range(start[i], end[i]):
                 j = np.int64(nbr[k])
                 ghost = j >= n
@@ -136,7 +135,7 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
                 Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs,
-                                prm.rho_ref, prm.p_ref, prm.c_s)
+                                prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
                 # operands in id order (a ghost of lower id: its order, i's side negated);
                 # one call site, so the flux is inlined once
                 if ids[j] < idi:
@@ -243,7 +242,7 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
             dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
             s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                       vol[i], kappa[i], row9(J, i), eta_sfs[i], dt,
-                                      closure[i], prm.rho_ref, prm.p_ref, prm.c_s)
+                                      closure[i], prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
             for q in range(len(s)):
                 sums[c, q] += s[q]
             for q in range(len(lo)):

@@ -317,7 +317,7 @@ def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, gr
                 acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
                                     gradient_fields(rho, v, j))
     out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p, prm.rho_ref,
-                          prm.p_ref, prm.c_s)
+                          prm.p_ref, prm.c_s, prm.gamma)
     store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
 
 
@@ -350,7 +350,7 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
     if i >= x.shape[0] or owned[i] == 0:
         return
     Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                    prm.p_ref, prm.c_s)
+                    prm.p_ref, prm.c_s, prm.gamma)
     idi = ids[i]
     hi = H[i]
     fm = 0.0
@@ -361,7 +361,7 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
     ay = 0.0
     az = 0.0
     aa = 0.0
-    vs = 2.0 * prm.c_s
+    vs = 2.0 * Si[0][9]
     nv = visit_total(g)
     for q in range(nv):
         c = rank[visited_cell(q, cell_flat[i], g)]
@@ -372,7 +372,7 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
             if not interacts(r2, hi, H[j]):
                 continue
             Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                            prm.p_ref, prm.c_s)
+                            prm.p_ref, prm.c_s, prm.gamma)
             # operands in id order, one call site (one inlined copy of the flux)
             if idi < ids[j]:
                 Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
@@ -449,7 +449,7 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
         dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
         s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                   vol[i], kappa[i], row9(J, i), eta_sfs[i], dt, closure[i],
-                                  prm.rho_ref, prm.p_ref, prm.c_s)
+                                  prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
         for q in range(N_SUMS):
             ss[t, q] += s[q]
         for q in range(N_MINS):
@@ -487,7 +487,7 @@ def _prm_type():
                           p_ref=1.0, c_s=1.0, eta=1.0,
                           visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
                           filter_width=1.0, sfs_constant=1.0, upwind_scale=1.0, upwind_switch=0,
-                          upwind_threshold=1.0, p_offset=0.0, dt=1.0)
+                          upwind_threshold=1.0, p_offset=0.0, gamma=1.0, dt=1.0)
     return numba.typeof(sample)
 
 

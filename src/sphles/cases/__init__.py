@@ -79,22 +79,25 @@ def taylor_green(cfg, rows=None):
 def _tgv_density(cfg, dp, dp_max):
     """rho of the pressure perturbation dp from the barotropic EOS; ConfigError if the
     density of the field's extreme -dp_max (|dp| <= dp_max everywhere, reached on the
-    lattice's scale) is not positive (where c_s^2 < dp_max / rho_ref): such a run cannot
+    lattice's scale) is not positive (where c_s^2 < gamma dp_max / rho_ref): such a run cannot
     start.  Judged from dp_max, not from the particles at hand, so every share of the
     particles (MPI ranks) decides alike.  (A positive density outside run.density_band
     stops the run after its first step.)"""
     f = cfg.fluid
     if cfg.case.initial_pressure == "uniform":
         return np.full(dp.shape, f.rho_ref)
-    rho = barotropic_density(f.p_ref + dp, f.rho_ref, f.p_ref, f.c_s)
-    lo, hi = (float(barotropic_density(f.p_ref + s * dp_max, f.rho_ref, f.p_ref, f.c_s))
+    rho = barotropic_density(f.p_ref + dp, f.rho_ref, f.p_ref, f.c_s, f.gamma)
+    lo, hi = (float(barotropic_density(f.p_ref + s * dp_max, f.rho_ref, f.p_ref, f.c_s,
+                                       f.gamma))
               for s in (-1.0, 1.0))
     if not (math.isfinite(lo) and lo > 0.0):
-        need = math.sqrt(dp_max / f.rho_ref)
+        need = math.sqrt(f.gamma * dp_max / f.rho_ref)
+        law = ("rho = rho_ref + (p - p_ref)/c_s^2" if f.gamma == 1.0 else
+               "rho = rho_ref (1 + gamma (p - p_ref)/(rho_ref c_s^2))^(1/gamma)")
         raise ConfigError(
             f"initial state: the Taylor-Green pressure field (|p - p_ref| up to "
             f"{dp_max:.4g}) gives, with fluid.c_s = {f.c_s:g}, densities from "
-            f"{lo:.4g} to {hi:.4g} (rho = rho_ref + (p - p_ref)/c_s^2); "
+            f"{lo:.4g} to {hi:.4g} ({law}); "
             f"positive densities need fluid.c_s > {need:.3g} (well above it for a weakly "
             f"compressible run), or case.initial_pressure = \"uniform\"")
     return rho

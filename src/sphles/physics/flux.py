@@ -46,7 +46,7 @@ def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive, first_ord
 def pair_flux(dx, dy, dz, r, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
-              c_s, eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
+              eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
               upwind_scale, upwind_switch, upwind_threshold, p_offset):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
     receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
@@ -64,10 +64,13 @@ def pair_flux(dx, dy, dz, r, kid,
     p_ref: ``scheme.flux_pressure = "relative"``): a uniform pressure exerts no net force on
     a closed volume, so in the continuum nothing changes, while discretely the force
     p_offset sum_j A_ij of a particle whose faces do not close (docs/method.md section 4)
-    is removed.
+    is removed.  The sound speed of the face's Riemann problem and viscous signal speed is
+    the larger of the two particles' (c_s for the linear EOS; GIZMO takes the larger of the
+    reconstructed states', which differ from the particles' by O(H grad c)).
     """
-    Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea = Pa
-    Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb = Pb
+    Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea, ca = Pa
+    Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb, cb = Pb
+    c_s = max(ca, cb)
     Wa = 0.0
     dWa = 0.0
     Wb = 0.0
@@ -212,16 +215,18 @@ def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, 
 
 
 @physics
-def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_s):
-    """v_sig,ij = 2 c_s - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i (docs/method.md section 6)."""
+def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_sum):
+    """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =
+    c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6)."""
     w = (dvx * dx + dvy * dy + dvz * dz) / r
-    return 2.0 * c_s - min(0.0, w)
+    return c_sum - min(0.0, w)
 
 
 @physics
 def eulerian_signal_velocity(vxa, vya, vza, vxb, vyb, vzb, c_s):
-    """Signal speed through a fixed face: 2 (c_s + max(|v_a|, |v_b|)) (advection adds to
-    the sound speed when the particles do not move with the flow)."""
+    """Signal speed through a fixed face: 2 (c_s + max(|v_a|, |v_b|)), c_s the larger of
+    the two sound speeds (advection adds to the sound speed when the particles do not move
+    with the flow)."""
     sa = math.sqrt(vxa * vxa + vya * vya + vza * vza)
     sb = math.sqrt(vxb * vxb + vyb * vyb + vzb * vzb)
     return 2.0 * (c_s + max(sa, sb))

@@ -16,7 +16,7 @@ import math
 
 from ..jit import physics
 from ..kernels import kernel_w, kernel_w_dh
-from .eos import barotropic_internal_energy, barotropic_pressure
+from .eos import barotropic_internal_energy, barotropic_pressure, sound_speed
 from .flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux, signal_velocity
 from .geometry import (effective_neighbour_number, face_closure_error, minimum_image,
                        mls_inverse, neighbour_factor, smoothing_length_update)
@@ -173,9 +173,9 @@ def limited(g, d_plus, d_minus, h, alpha, s):
 
 
 @physics
-def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s):
+def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s, gamma):
     """(B_i, kappa_i, grad rho_i, grad p_i, J_i, FCE_i, neighbour factor): B = E^-1 with its
-    condition number, the limited gradients (grad p = c_s^2 grad rho, limited with s_p;
+    condition number, the limited gradients (grad p = c(rho_i)^2 grad rho, limited with s_p;
     both kept positivity-preserving over the stencil), the face closure error and the
     factor on N_ngb for the next H solve (docs/method.md sections 1-3)."""
     E, sr, su, sv, sw, ex, sx, d2 = acc
@@ -187,9 +187,11 @@ def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s)
     br = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, 0.0)
     br = min(br, positivity_factor(rho_i, gn, ex[1], limiter_allowance(ex[0], ex[1], 0.0),
                                    d_max))
-    c2 = c_s * c_s
+    c_i = sound_speed(rho_i, rho_ref, c_s, gamma)
+    c2 = c_i * c_i
     bp = gradient_limiter_factor(gn, ex[0], ex[1], hi, alpha, s_p)
-    bp = min(bp, positivity_factor(barotropic_pressure(rho_i, rho_ref, p_ref, c_s), c2 * gn,
+    bp = min(bp, positivity_factor(barotropic_pressure(rho_i, rho_ref, p_ref, c_s, gamma),
+                                   c2 * gn,
                                    c2 * ex[1], c2 * limiter_allowance(ex[0], ex[1], s_p),
                                    d_max))
     grho = (br * g[0], br * g[1], br * g[2])
@@ -233,11 +235,13 @@ def filter_width(H, f):
 
 # -- forces (paper eq. 4.2; docs/method.md sections 2-5) -------------------------------------
 @physics
-def face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s):
-    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz, m, FCE), B, grad rho,
-    grad p, J, eta_SFS), p from the barotropic EOS (paper eq. 4.3)."""
-    return ((vol[i], H[i], rho[i], barotropic_pressure(rho[i], rho_ref, p_ref, c_s),
-             v[i, 0], v[i, 1], v[i, 2], m[i], fce[i]),
+def face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s, gamma):
+    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz, m, FCE, c), B, grad rho,
+    grad p, J, eta_SFS), p and the sound speed c from the barotropic EOS (paper eq. 4.3;
+    physics/eos.py)."""
+    r = rho[i]
+    return ((vol[i], H[i], r, barotropic_pressure(r, rho_ref, p_ref, c_s, gamma),
+             v[i, 0], v[i, 1], v[i, 2], m[i], fce[i], sound_speed(r, rho_ref, c_s, gamma)),
             row6(B, i), row3(grho, i), row3(gp, i), row9(J, i), eta_sfs[i])
 
 
@@ -257,14 +261,15 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
     Fm, Fx, Fy, Fz, Ax, Ay, Az = pair_flux(dx, dy, dz, r, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
-                               Pb, Bb, grb, gpb, Jb, eb, prm.c_s, prm.eta, prm.visc_mode,
+                               Pb, Bb, grb, gpb, Jb, eb, prm.eta, prm.visc_mode,
                                prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
                                prm.dt, prm.p_cap_factor, prm.upwind_scale,
                                prm.upwind_switch, prm.upwind_threshold, prm.p_offset)
-    w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6], prm.c_s)
+    w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6],
+                        Pa[9] + Pb[9])
     if prm.frame == FRAME_EULERIAN:
         w = max(w, eulerian_signal_velocity(Pa[4], Pa[5], Pa[6], Pb[4], Pb[5], Pb[6],
-                                            prm.c_s))
+                                            max(Pa[9], Pb[9])))
     return Fm, Fx, Fy, Fz, w, Ax, Ay, Az
 
 
@@ -390,7 +395,7 @@ def _finite3(a):
 
 @physics
 def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt, closure, rho_ref, p_ref,
-                  c_s):
+                  c_s, gamma):
     """Particle i's share of the step summary (order of scheme.SERIES_SUMS, _MINS, _MAXS):
     sums (m, m |v|^2, m v, V |curl v|^2, V eta_SFS 2 S_d:S_d, non-finite flag, m u(rho), V),
     minima (rho, H, dt_i), maxima (rho, |v|, kappa, H, face closure error)."""
@@ -404,6 +409,6 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt, closure, rho_r
     sums = (1.0 * m, 1.0 * (m * v2), 1.0 * (m * v[0]), 1.0 * (m * v[1]), 1.0 * (m * v[2]),
             1.0 * (vol * vorticity_squared(J)),
             1.0 * (vol * eta_sfs * deviatoric_strain_squared(J)), bad,
-            1.0 * (m * barotropic_internal_energy(rho, rho_ref, p_ref, c_s)), 1.0 * vol)
+            1.0 * (m * barotropic_internal_energy(rho, rho_ref, p_ref, c_s, gamma)), 1.0 * vol)
     return (sums, (1.0 * rho, 1.0 * H, 1.0 * dt),
             (1.0 * rho, 1.0 * math.sqrt(v2), 1.0 * kappa, 1.0 * H, 1.0 * closure))

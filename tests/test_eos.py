@@ -1,0 +1,71 @@
+"""The barotropic EOS: the paper's linear form (gamma = 1) and the Tait form (physics/eos.py)."""
+import math
+
+import numpy as np
+import pytest
+
+from sphles import Simulation
+from sphles.cases import make_initial_state
+from sphles.physics.eos import barotropic_density, barotropic_pressure, sound_speed
+
+
+@pytest.mark.parametrize("gamma", [1.001, 2.0, 4.0, 7.0])
+def test_tait_pressure_sound_speed_and_inverse(gamma):
+    """p(rho_ref) = p_ref, c^2 = dp/drho (central difference), c(rho_ref) = c_s, the inverse
+    returns the density, and p_ref = rho_ref c_s^2 / gamma gives the polytrope K rho^gamma."""
+    rho_ref, p_ref, c_s = 1.3, 2.0, 4.0
+    args = (rho_ref, p_ref, c_s, gamma)
+    assert barotropic_pressure(rho_ref, *args) == p_ref
+    assert sound_speed(rho_ref, rho_ref, c_s, gamma) == pytest.approx(c_s, rel=1e-15)
+    for rho in (0.8 * rho_ref, 1.1 * rho_ref, 1.5 * rho_ref):
+        h = 1e-6 * rho
+        dp = (barotropic_pressure(rho + h, *args) - barotropic_pressure(rho - h, *args)) / (2 * h)
+        assert sound_speed(rho, rho_ref, c_s, gamma) ** 2 == pytest.approx(dp, rel=1e-8)
+        p = barotropic_pressure(rho, *args)
+        assert barotropic_density(p, *args) == pytest.approx(rho, rel=1e-13)
+    K = c_s ** 2 / (gamma * rho_ref ** (gamma - 1.0))
+    for rho in (0.9, 1.4):
+        p = barotropic_pressure(rho, rho_ref, rho_ref * c_s ** 2 / gamma, c_s, gamma)
+        assert p == pytest.approx(K * rho ** gamma, rel=1e-13)
+
+
+def test_tait_tends_to_the_linear_eos_and_gamma_one_is_exactly_linear():
+    rho_ref, p_ref, c_s = 1.0, 6.25, 5.0
+    for rho in (0.97, 1.02):
+        lin = p_ref + c_s ** 2 * (rho - rho_ref)
+        assert barotropic_pressure(rho, rho_ref, p_ref, c_s, 1.0) == lin
+        assert barotropic_pressure(rho, rho_ref, p_ref, c_s, 1.0 + 1e-7) == pytest.approx(
+            lin, abs=1e-8)
+    assert sound_speed(1.3, rho_ref, c_s, 1.0) == c_s
+    assert math.isnan(barotropic_density(-20.0, rho_ref, p_ref, c_s, 4.0))   # no such density
+    rho = np.array([0.99, 1.0, 1.01])
+    np.testing.assert_array_equal(barotropic_pressure(rho, rho_ref, p_ref, c_s, 1.0),
+                                  p_ref + c_s ** 2 * (rho - rho_ref))
+
+
+def _phase_speed(sim, t_end, k=2 * math.pi):
+    ts, ph = [], []
+    while True:
+        x, v = sim.state.x[:, 0], sim.state.v[:, 0]
+        ts.append(sim.t)
+        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
+        if sim.t >= t_end - 1e-12:
+            break
+        sim.step(min(sim.dt, t_end - sim.t))
+    return np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+
+
+def test_sound_travels_at_the_tait_sound_speed_of_the_background(cfg_factory):
+    """A plane wave on a background of 1.21 rho_ref with gamma = 3 runs at
+    c_s (1.21)^((gamma-1)/2) = 1.21 c_s (the linear EOS: c_s), within the 1 % that the
+    scheme's phase error at 64 particles per wavelength leaves (test_dynamics)."""
+    gamma, rho0 = 3.0, 1.21
+    cfg = cfg_factory("case.name=sound_wave", "case.n=64", "case.layers=8",
+                      "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0", "fluid.eta=0",
+                      f"fluid.gamma={gamma}")
+    st = make_initial_state(cfg)
+    c0 = sound_speed(rho0, 1.0, 1.0, gamma)
+    st.m *= rho0            # the same lattice at rho0: the wave rides on rho0 (1 + A sin)
+    st.v *= c0              # a right-going wave of this background
+    c = _phase_speed(Simulation(cfg, state=st), 1.0 / c0)
+    assert abs(c / c0 - 1.0) < 0.01

@@ -287,10 +287,20 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
     return sim
 
 
+class _Discard:
+    """A text stream that drops what is written (no file handle to leak or close)."""
+
+    def write(self, text):
+        return len(text)
+
+    def flush(self):
+        pass
+
+
 def _rank_stream(comm, stream):
     """Rank 0 prints (to ``stream``, default stdout); the other ranks' output goes nowhere."""
     if comm.rank != 0:
-        return open(os.devnull, "w")
+        return _Discard()
     return sys.stdout if stream is None else stream
 
 

@@ -3,7 +3,7 @@
 GIZMO run plus any overrides, and tables e_v(t) and the relative difference.
 
     python benchmarks/gizmo_compare.py --pair p25_re100 --name base [--set scheme.x=y ...]
-    python benchmarks/gizmo_compare.py --pair p25_re100 --table runs/gizmo/p25_re100_*
+    python benchmarks/gizmo_compare.py --pair p25_re100 --table runs/gizmo/p25_re100_* [--windows]
 
 Pairs: p25_re100 (GIZMO p = 24.975 rho^1.001, sphles p_ref = 25), gamma4_re100 (GIZMO
 p = 6.25 rho^4, sphles p_ref = 6.25, the paper's EOS), tait4_re100 (the same GIZMO run,
@@ -34,8 +34,34 @@ PAIRS = {
 TIMES = {10.0: (1, 2, 4, 6, 8, 10), 14.0: (1, 2, 5, 9, 12, 14)}
 
 
+#: windows of the decay-rate table (--windows): the smooth lattice, its deformation and
+#: break-up, then the decay
+WINDOWS = ((0.03, 0.3), (0.3, 0.6), (0.6, 0.9), (0.9, 1.2), (1.5, 2.5), (2.5, 4.0),
+           (4.0, 6.0), (6.0, 8.0), (8.0, 10.0), (10.0, 12.0), (12.0, 14.0))
+
+
 def value_at(t, e, when):
     return float(np.interp(when, t, e))
+
+
+def decay_rates(t, e, t_end):
+    """-(e_v(b) - e_v(a)) / (b - a) over the WINDOWS inside [0, t_end]."""
+    return [-(value_at(t, e, b) - value_at(t, e, a)) / (b - a)
+            for a, b in WINDOWS if b <= t_end + 1e-9]
+
+
+def window_table(pair, run_dirs, stream=sys.stdout):
+    ref, _, t_end = PAIRS[pair]
+    g = gizmo_series(ref)
+    heads = [f"{a:g}–{b:g}" for a, b in WINDOWS if b <= t_end + 1e-9]
+    stream.write("| run | " + " | ".join(heads) + " |\n|---|" + "---|" * len(heads) + "\n")
+    stream.write("| GIZMO | " + " | ".join(
+        f"{r:.5f}" for r in decay_rates(g["t"], g["e_v"], t_end)) + " |\n")
+    for rd in run_dirs:
+        s = read_series(Path(rd) / "series.csv")
+        stream.write(f"| {Path(rd).name} | " + " | ".join(
+            f"{r:.5f}" for r in decay_rates(s["t"], s["e_v"], min(t_end, s["t"][-1])))
+            + " |\n")
 
 
 def table(pair, run_dirs, stream=sys.stdout):
@@ -66,9 +92,13 @@ def main():
     p.add_argument("--set", action="append", default=[], help="extra override")
     p.add_argument("--config", default="examples/taylor_green_paper.toml")
     p.add_argument("--table", nargs="*", help="only table these run directories")
+    p.add_argument("--windows", action="store_true",
+                   help="also table the decay rates -de_v/dt over time windows")
     a = p.parse_args()
     if a.table is not None:
         table(a.pair, a.table)
+        if a.windows:
+            window_table(a.pair, a.table)
         return
     ref, sets, t_end = PAIRS[a.pair]
     out = Path("runs/gizmo") / f"{a.pair}_{a.name}"
@@ -79,6 +109,8 @@ def main():
         cmd += ["--set", s]
     subprocess.run(cmd, check=True)
     table(a.pair, [out])
+    if a.windows:
+        window_table(a.pair, [out])
 
 
 if __name__ == "__main__":

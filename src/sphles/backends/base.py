@@ -7,7 +7,7 @@ memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
   eta_SFS is zero from allocation and written only by ``eddy_viscosity()`` (called only with
   a model);
 - neighbour upkeep: ``update_neighbours(force)``, ``neighbour_state()`` /
-  ``restore_neighbours(state)`` (for exact resume);
+  ``restore_neighbours(state)`` (for exact resume; a backend supplies ``_rebuild_at``);
 - passes: ``solve_density()``, ``volumes(mass)``, ``gradients(velocity)``,
   ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass, dt)``;
 - integrator: ``kick(h, out)``, ``drift(dt)``, ``eulerian_predict(dt)``,
@@ -48,6 +48,15 @@ class Backend:
 
     def add_time(self, name, dt):
         self.timings[name] = self.timings.get(name, 0.0) + dt
+
+    def restore_neighbours(self, state):
+        """Rebuild the neighbour structure exactly as the checkpoint's run built it (its
+        radius ``R`` and build positions ``x_built``: ``_rebuild_at``), so that a resumed run
+        continues bit for bit; without them (a checkpoint of another backend) build afresh."""
+        if state.get("R") is None or state.get("x_built") is None:
+            self.update_neighbours(force=True)
+            return
+        self._rebuild_at(state["R"], state["x_built"])
 
     @staticmethod
     def combine_summary(sums, mins, maxs):

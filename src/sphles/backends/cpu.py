@@ -359,16 +359,11 @@ class CPUBackend(Backend):
     def neighbour_state(self):
         return {"R": self._R, "x_built": self._x_built, "list_builds": self.list_builds}
 
-    def restore_neighbours(self, state):
-        """Rebuild the list exactly as it was built (same radii, same build positions), so
-        a resumed run continues bit for bit; without them (a checkpoint of another backend)
-        re-sort and build afresh."""
-        if state.get("R") is None or state.get("x_built") is None:
-            self.update_neighbours(force=True)
-            return
+    def _rebuild_at(self, R, x_built):
+        """The list of radii R built at the positions x_built (Backend.restore_neighbours)."""
         x_now = self.f["x"].copy()
-        self.f["x"][...] = state["x_built"]
-        self._build(np.array(state["R"], dtype=self.dtype))
+        self.f["x"][...] = x_built
+        self._build(np.array(R, dtype=self.dtype))
         self.f["x"][...] = x_now
 
     def _sort(self, hmax):

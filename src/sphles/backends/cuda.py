@@ -766,15 +766,11 @@ class CUDABackend(Backend):
         return {"R": np.array([self.R]), "x_built": self.x_built.copy_to_host(),
                 "list_builds": self.list_builds}
 
-    def restore_neighbours(self, state):
-        """Rebuild the grid as it was built (same radius, same positions); without the build
-        state (a checkpoint of another backend) build afresh."""
-        if state.get("R") is None or state.get("x_built") is None:
-            self.update_neighbours(force=True)
-            return
+    def _rebuild_at(self, R, x_built):
+        """The grid of radius R built at the positions x_built (Backend.restore_neighbours)."""
         x_now = self.f["x"].copy_to_host()
-        self.upload({"x": state["x_built"]})
-        self._build(float(np.asarray(state["R"]).ravel()[0]))
+        self.upload({"x": x_built})
+        self._build(float(np.asarray(R).ravel()[0]))
         self.upload({"x": x_now})
         dmax, _ = self._upkeep_maxima()
         self.h_cap = self.R - 2.0 * self._max(dmax)

@@ -258,15 +258,12 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
         self.add_time("neighbours", time.perf_counter() - t0)
         return {k: moved[k] for k in (carry or {})}
 
-    def restore_neighbours(self, state):
-        """Rebuild decomposition, ghosts and list from the build radii and positions of a
+    def _rebuild_at(self, R, x_built):
+        """Decomposition, ghosts and list from the build radii R and positions x_built of a
         checkpoint (rows in any order, from any rank count)."""
-        if state.get("R") is None or state.get("x_built") is None:
-            self.update_neighbours(force=True)
-            return
         x_now = self.own("x").copy()
-        self.own("x")[...] = state["x_built"]
-        back = self._build(np.asarray(state["R"], dtype=self.dtype), carry={"x_now": x_now})
+        self.own("x")[...] = x_built
+        back = self._build(np.asarray(R, dtype=self.dtype), carry={"x_now": x_now})
         self.own("x")[...] = back["x_now"]
         self._stale_names.add("x")
 

@@ -100,14 +100,11 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
         return {"R": np.array([self.R]), "x_built": self.x_built.copy_to_host()[self._own_pos],
                 "list_builds": self.list_builds}
 
-    def restore_neighbours(self, state):
-        """Rebuild decomposition and grid at the checkpoint's build radius and positions."""
-        if state.get("R") is None or state.get("x_built") is None:
-            self.update_neighbours(force=True)
-            return
+    def _rebuild_at(self, R, x_built):
+        """Decomposition and grid at the checkpoint's build radius R and positions x_built."""
         x_now = self.to_host(["x"])["x"]
-        self.upload({"x": state["x_built"]})
-        back = self._build(float(np.asarray(state["R"]).ravel()[0]), carry={"x_now": x_now})
+        self.upload({"x": x_built})
+        back = self._build(float(np.asarray(R).ravel()[0]), carry={"x_now": x_now})
         self.upload({"x": back["x_now"]})
         self._stale_names.add("x")
         dmax, _ = self._upkeep_maxima()

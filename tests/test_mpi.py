@@ -104,6 +104,16 @@ def test_ranks_match_the_serial_run(tgv, ranks):
         assert abs(R[f"momentum_{a}"]) < 1e-13 * scale
 
 
+def test_tait_eos_on_two_ranks_matches_the_serial_run(tmp_path):
+    """fluid.gamma = 4 (sound speed per particle in the halo's face states): 2 ranks as one
+    process, to round-off."""
+    over = SMALL + ["fluid.gamma=4"]
+    s, r = steps(tmp_path, 0, 5, over), steps(tmp_path, 2, 5, over)
+    assert np.array_equal(s["ids"], r["ids"])
+    for k in ("v", "rho", "acc"):
+        assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
+
+
 def test_particles_cross_domains_and_the_periodic_box(tmp_path):
     """A uniform state translating diagonally: particles change rank and wrap around the
     box; the exact solution (uniform translation at the offset velocity, uniform density)

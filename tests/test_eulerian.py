@@ -50,7 +50,7 @@ def test_tolerance_zero_clips_faces_between_particle_value_and_midpoint():
 LOW_MACH_EULERIAN = ("scheme.upwind_scale=0.0", 'scheme.viscous_limiter="energy"')
 
 
-@pytest.mark.parametrize("variant", [(), LOW_MACH_EULERIAN])
+@pytest.mark.parametrize("variant", [(), LOW_MACH_EULERIAN, ("fluid.gamma=4",)])
 def test_eulerian_conserves_mass_and_momentum(cfg_factory, variant):
     cfg = cfg_factory("case.name=uniform", "case.n=10", "scheme.frame=eulerian",
                       "fluid.c_s=1.0", "fluid.p_ref=0.25", "fluid.eta=0.01", *variant)

@@ -1,8 +1,9 @@
 """Approximate Riemann solvers for the MFM momentum flux (docs/method.md section 4).
 
 States are one-dimensional along the face normal n, in the frame of the face: rho, normal
-velocity v, pressure p on the left (particle i) and right (particle j) side; the sound speed
-of the barotropic EOS is the constant c = c_s.
+velocity v, pressure p on the left (particle i) and right (particle j) side; c is one sound
+speed for both waves: c_s for the linear EOS, the larger of the two particles' for the Tait
+form (flux.pair_flux; docs/method.md section 0).
 """
 import math
 

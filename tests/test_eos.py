@@ -69,3 +69,21 @@ def test_sound_travels_at_the_tait_sound_speed_of_the_background(cfg_factory):
     st.v *= c0              # a right-going wave of this background
     c = _phase_speed(Simulation(cfg, state=st), 1.0 / c0)
     assert abs(c / c0 - 1.0) < 0.01
+
+
+def test_pressure_band_check_uses_the_configured_eos(cfg_factory):
+    """run.pressure_band is judged with the Tait pressure: a band that holds every particle's
+    linear-EOS pressure but not the Tait one stops the run, naming the Tait value."""
+    from sphles.integrate import SimulationError
+    from sphles.runner import check_state
+    base = ["case.n=8", "fluid.p_ref=6.25", "fluid.gamma=4"]
+    sim = Simulation(cfg_factory(*base))
+    rho = sim.fields["rho"]
+    p_tait = barotropic_pressure(rho, 1.0, 6.25, 5.0, 4.0)
+    p_lin = barotropic_pressure(rho, 1.0, 6.25, 5.0, 1.0)
+    hi = 0.5 * (p_lin.max() + p_tait.max())       # above every linear value, below the Tait max
+    assert p_lin.max() < hi < p_tait.max()
+    band = f"run.pressure_band=[{min(p_lin.min(), p_tait.min()) - 1:.6f}, {hi:.6f}]"
+    sim = Simulation(cfg_factory(*base, band))
+    with pytest.raises(SimulationError, match=f"pressure {p_tait.max():.6g} at particle"):
+        check_state(sim, sim.dt)

@@ -7,7 +7,7 @@ import pytest
 from sphles import Simulation
 from sphles.cases import make_initial_state
 
-from conftest import kinetic_energy
+from conftest import kinetic_energy, plane_wave_phase_speed
 
 
 def _run_to(sim, T):
@@ -73,17 +73,7 @@ def test_galilean_invariance_lagrangian(cfg_factory, upwind):
 def _sound_speed(cfg_factory, n):
     cfg = cfg_factory("case.name=sound_wave", f"case.n={n}", "case.layers=8",
                       "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0", "fluid.eta=0")
-    sim = Simulation(cfg)
-    k = 2 * math.pi
-    ts, ph = [], []
-    while True:
-        x, v = sim.state.x[:, 0], sim.state.v[:, 0]
-        ts.append(sim.t)
-        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
-        if sim.t >= 1.0 - 1e-12:
-            break
-        sim.step(min(sim.dt, 1.0 - sim.t))
-    return np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+    return plane_wave_phase_speed(Simulation(cfg), 1.0)
 
 
 def test_sound_wave_speed_and_convergence(cfg_factory):

@@ -8,6 +8,8 @@ from sphles import Simulation
 from sphles.cases import make_initial_state
 from sphles.physics.eos import barotropic_density, barotropic_pressure, sound_speed
 
+from conftest import plane_wave_phase_speed
+
 
 @pytest.mark.parametrize("gamma", [1.001, 2.0, 4.0, 7.0])
 def test_tait_pressure_sound_speed_and_inverse(gamma):
@@ -43,18 +45,6 @@ def test_tait_tends_to_the_linear_eos_and_gamma_one_is_exactly_linear():
                                   p_ref + c_s ** 2 * (rho - rho_ref))
 
 
-def _phase_speed(sim, t_end, k=2 * math.pi):
-    ts, ph = [], []
-    while True:
-        x, v = sim.state.x[:, 0], sim.state.v[:, 0]
-        ts.append(sim.t)
-        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
-        if sim.t >= t_end - 1e-12:
-            break
-        sim.step(min(sim.dt, t_end - sim.t))
-    return np.polyfit(ts, np.unwrap(ph), 1)[0] / k
-
-
 def test_sound_travels_at_the_tait_sound_speed_of_the_background(cfg_factory):
     """A plane wave on a background of 1.21 rho_ref with gamma = 3 runs at
     c_s (1.21)^((gamma-1)/2) = 1.21 c_s (the linear EOS: c_s), within the 1 % that the
@@ -67,7 +57,7 @@ def test_sound_travels_at_the_tait_sound_speed_of_the_background(cfg_factory):
     c0 = sound_speed(rho0, 1.0, 1.0, gamma)
     st.m *= rho0            # the same lattice at rho0: the wave rides on rho0 (1 + A sin)
     st.v *= c0              # a right-going wave of this background
-    c = _phase_speed(Simulation(cfg, state=st), 1.0 / c0)
+    c = plane_wave_phase_speed(Simulation(cfg, state=st), 1.0 / c0)
     assert abs(c / c0 - 1.0) < 0.01
 
 

@@ -1,5 +1,4 @@
 """Eulerian frame, Kurganov-Tadmor flux and the tolerance-0 faces (paper App. A)."""
-import math
 
 import numpy as np
 import pytest
@@ -10,7 +9,7 @@ from sphles.physics.flux import _scaled_lab_jump, reconstruct_pair
 from sphles.physics.gradients import LIMITER_CONSTANTS
 from sphles.physics.riemann import UPWIND_CONSTANT, UPWIND_JUMP, hllc_lab_flux, kt_lab_flux
 
-from conftest import kinetic_energy
+from conftest import kinetic_energy, plane_wave_phase_speed
 
 
 def test_lab_fluxes_of_equal_states_are_the_exact_flux():
@@ -90,18 +89,7 @@ def test_eulerian_sound_wave_speed(cfg_factory):
     cfg = cfg_factory("case.name=sound_wave", "case.n=64", "case.layers=8",
                       "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0",
                       "fluid.eta=0", "scheme.frame=eulerian")
-    sim = Simulation(cfg)
-    k = 2 * math.pi
-    ts, ph = [], []
-    x = sim.state.x[:, 0]
-    while True:
-        v = sim.state.v[:, 0]
-        ts.append(sim.t)
-        ph.append(math.atan2(-np.mean(v * np.cos(k * x)), np.mean(v * np.sin(k * x))))
-        if sim.t >= 1.0 - 1e-12:
-            break
-        sim.step(min(sim.dt, 1.0 - sim.t))
-    speed = np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+    speed = plane_wave_phase_speed(Simulation(cfg), 1.0)
     assert abs(speed - 1.0) < 0.01
 
 

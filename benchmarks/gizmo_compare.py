@@ -44,16 +44,20 @@ def value_at(t, e, when):
     return float(np.interp(when, t, e))
 
 
+def windows_to(t_end):
+    """The WINDOWS that end by t_end."""
+    return [(a, b) for a, b in WINDOWS if b <= t_end + 1e-9]
+
+
 def decay_rates(t, e, t_end):
-    """-(e_v(b) - e_v(a)) / (b - a) over the WINDOWS inside [0, t_end]."""
-    return [-(value_at(t, e, b) - value_at(t, e, a)) / (b - a)
-            for a, b in WINDOWS if b <= t_end + 1e-9]
+    """-(e_v(b) - e_v(a)) / (b - a) over the windows that end by t_end."""
+    return [-(value_at(t, e, b) - value_at(t, e, a)) / (b - a) for a, b in windows_to(t_end)]
 
 
 def window_table(pair, run_dirs, stream=sys.stdout):
     ref, _, t_end = PAIRS[pair]
     g = gizmo_series(ref)
-    heads = [f"{a:g}–{b:g}" for a, b in WINDOWS if b <= t_end + 1e-9]
+    heads = [f"{a:g}–{b:g}" for a, b in windows_to(t_end)]
     stream.write("| run | " + " | ".join(heads) + " |\n|---|" + "---|" * len(heads) + "\n")
     stream.write("| GIZMO | " + " | ".join(
         f"{r:.5f}" for r in decay_rates(g["t"], g["e_v"], t_end)) + " |\n")

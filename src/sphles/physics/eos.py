@@ -52,11 +52,11 @@ def barotropic_internal_energy(rho, rho_ref, p_ref, c_s, gamma):
     u = a (1/rho_ref - 1/rho) + (B/rho_ref) ((rho/rho_ref)^(gamma-1) - 1)/(gamma - 1),
     a = p_ref - B, B = rho_ref c_s^2/gamma; for gamma = 1 the last term is
     c_s^2 ln(rho/rho_ref) (evaluated with expm1 near gamma = 1 to keep its digits)."""
-    B = rho_ref * c_s * c_s / gamma
     x = rho / rho_ref
     if gamma == 1.0:
         return ((p_ref - c_s * c_s * rho_ref) * (1.0 / rho_ref - 1.0 / rho)
                 + c_s * c_s * math.log(x))
+    B = rho_ref * c_s * c_s / gamma
     g1 = gamma - 1.0
     return ((p_ref - B) * (1.0 / rho_ref - 1.0 / rho)
             + (B / rho_ref) * math.expm1(g1 * math.log(x)) / g1)

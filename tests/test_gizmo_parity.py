@@ -22,8 +22,9 @@ from sphles.reference import gizmo_series
 def _gizmo(J, Jj, dv, x, eta, A, dt, m=0.02, c=5.0):
     r = float(np.linalg.norm(x))
     a = float(np.linalg.norm(A))
-    return np.array(gizmo_viscous_face_force(tuple(J), tuple(Jj), *dv, *x, r, eta, *A, a,
-                                             *(np.asarray(A) / a), 1.0, 1.0, m, m, c, dt))
+    return np.array(gizmo_viscous_face_force(tuple(J), tuple(Jj), *dv, *x, r, 1.0 / r, eta, *A,
+                                             a, *(np.asarray(A) / a), 1.0, 1.0, m, m, c,
+                                             1.0 / dt if dt > 0 else 0.0))
 
 
 def test_paper_configuration_follows_gizmo():
@@ -169,12 +170,12 @@ def test_face_closure_error_of_a_one_sided_stencil_triggers_the_safeguards():
 def test_leaky_face_uses_first_order_states():
     """0.5 (FCE_a + FCE_b) > 1: the pair's flux is the one of zero gradients."""
     P = lambda rho, vx, fce: (0.01, 1.0, rho, 6.25 + 25 * (rho - 1), vx, 0.0, 0.0, 0.01, fce,
-                              5.0)
+                              5.0, 1.0)
     B = (100.0, 0.0, 0.0, 100.0, 0.0, 100.0)
     g = (3.0, 0.0, 0.0)
     J = (1.0,) + (0.0,) * 8
     z3, z9 = (0.0,) * 3, (0.0,) * 9
-    args = (0.3, 0.0, 0.0, 0.3, 0)
+    args = (0.3, 0.0, 0.0, 0.3, 1.0 / 0.3, 0)
     tail = (0.0, 0, 0, 0.5, 0.375, 0, 0, 0.0, 1.0, 1.0, 0, 1.0, 0.0)
     leaky = pair_flux(*args, P(1.0, 0.0, 1.5), B, g, g, J, 0.0,
                       P(1.01, 0.1, 1.5), B, g, g, J, 0.0, *tail)

@@ -41,18 +41,120 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     _base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     numba.config.CACHE_DIR = str(_base / "sphles" / f"numba-{_source_hash()}")
 
+#: SPHLES_JIT_CACHE=0 compiles without the on-disk cache (for ``inspect_asm``,
+#: ``parallel_diagnostics`` and the like, which cached code does not support).
+CACHE = os.environ.get("SPHLES_JIT_CACHE", "1") != "0"
+
 #: LLVM fast-math flags allowed everywhere.
 FASTMATH = {"nsz", "arcp", "afn"}
 
 
 def physics(fn):
     """Compile a pure physics function (scalars/tuples in, scalars/tuples out)."""
-    return numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")(fn)
+    d = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy")(fn)
+    _PHYSICS[fn] = d
+    return d
 
 
 def loop(fn=None, *, parallel=True):
     """Compile a backend loop (``prange`` over particles when ``parallel``)."""
     def wrap(f):
-        return numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel,
+        return numba.njit(cache=CACHE, fastmath=FASTMATH, parallel=parallel,
                           error_model="numpy")(f)
     return wrap(fn) if fn is not None else wrap
+
+
+# -- precision variants ---------------------------------------------------------------------
+# A float literal (0.5), a float module constant (KAPPA_MAX, math.pi) or a float64 record
+# field is float64 in numba, and float32 * float64 is float64: without help a float32 build
+# computes in float64.  For a float32 build (the CUDA backend's run.precision = "float32")
+# each physics function and kernel is compiled from its own source with every float constant
+# cast to the run's type, and every call to another physics function directed to that
+# function's variant.  The float64 build compiles the source as written, so its results do
+# not change.  Accumulators that must stay float64 say so explicitly (float(x), a float64
+# array), which the transform leaves alone.
+import ast as _ast
+import inspect as _inspect
+import math as _math
+import textwrap as _textwrap
+
+#: py_func -> dispatcher of every function compiled with :func:`physics`.
+_PHYSICS = {}
+#: (function, type name) -> variant (a dispatcher for physics functions, a plain Python
+#: function for kernels).
+_VARIANTS = {}
+_MATH_FLOATS = {"pi", "e", "tau", "inf", "nan"}
+
+
+class _RealConstants(_ast.NodeTransformer):
+    """Wrap float constants in ``_real_(...)``; rename calls of physics functions."""
+
+    def __init__(self, namespace, rename):
+        self.ns = namespace
+        self.rename = rename
+
+    def _cast(self, node):
+        return _ast.copy_location(_ast.Call(_ast.Name("_real_", _ast.Load()), [node], []),
+                                  node)
+
+    def visit_Constant(self, node):
+        if isinstance(node.value, float):
+            return self._cast(node)
+        return node
+
+    def visit_Name(self, node):
+        if isinstance(node.ctx, _ast.Load):
+            if node.id in self.rename:
+                return _ast.copy_location(_ast.Name(self.rename[node.id], _ast.Load()), node)
+            if isinstance(self.ns.get(node.id), float):
+                return self._cast(node)
+        return node
+
+    def visit_Attribute(self, node):
+        if (isinstance(node.value, _ast.Name) and self.ns.get(node.value.id) is _math
+                and node.attr in _MATH_FLOATS):
+            return self._cast(node)
+        return self.generic_visit(node)
+
+
+def _physics_callee(value):
+    return getattr(value, "py_func", None) in _PHYSICS
+
+
+def real_source_variant(fn, real, extra=None):
+    """A plain Python function: ``fn`` recompiled from its source with float constants of
+    type ``real`` (a numba type, e.g. ``numba.float32``) and physics calls directed to their
+    variants.  ``extra``: names to resolve in place of ``fn``'s globals/closure (a factory's
+    closure variables)."""
+    ns = dict(fn.__globals__)
+    if fn.__closure__:
+        ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    ns.update(extra or {})
+    tree = _ast.parse(_textwrap.dedent(_inspect.getsource(fn)))
+    fdef = tree.body[0]
+    used = {n.id for n in _ast.walk(fdef) if isinstance(n, _ast.Name)}
+    rename = {}
+    for name in sorted(used):
+        if _physics_callee(ns.get(name)):
+            alias = f"_real_{name}"
+            rename[name] = alias
+            ns[alias] = real_variant(ns[name], real)
+    fdef.decorator_list = []
+    tree = _ast.fix_missing_locations(_RealConstants(ns, rename).visit(tree))
+    ns["_real_"] = real
+    exec(compile(tree, _inspect.getsourcefile(fn), "exec"), ns)
+    return ns[fdef.name]
+
+
+def real_variant(fn, real):
+    """The variant of a physics function (a dispatcher) for particle data of numba type
+    ``real``: ``fn`` itself for float64."""
+    if real == numba.float64:
+        return fn
+    key = (fn.py_func, str(real))
+    v = _VARIANTS.get(key)
+    if v is None:
+        v = numba.njit(fastmath=FASTMATH, error_model="numpy")(
+            real_source_variant(fn.py_func, real))
+        _VARIANTS[key] = v
+    return v

@@ -107,17 +107,36 @@ def kernel_w(kid, r, H):
 @physics
 def kernel_w_dw(kid, r, H):
     """(W(r, H), dW/dr(r, H)) in 3-D."""
-    hinv = 1.0 / H
+    return kernel_w_dw_inv(kid, r, 1.0 / H)
+
+
+@physics
+def kernel_w_dw_inv(kid, r, hinv):
+    """(W(r, H), dW/dr(r, H)) from hinv = 1/H: the pair loops take 1/H per particle
+    (scheme field h_inv) instead of dividing per pair."""
     h3 = hinv * hinv * hinv
     w, dw = kernel_wq(kid, r * hinv)
     return w * h3, dw * h3 * hinv
 
 
 @physics
+def kernel_w_inv(kid, r, hinv):
+    """W(r, H) from hinv = 1/H."""
+    w, _ = kernel_wq(kid, r * hinv)
+    return w * (hinv * hinv * hinv)
+
+
+@physics
 def kernel_w_dh(kid, r, H):
     """(W, dW/dH) in 3-D: dW/dH = -(3 W + r dW/dr) / H, used by the Newton H solve."""
-    w, dwdr = kernel_w_dw(kid, r, H)
-    return w, -(3.0 * w + r * dwdr) / H
+    return kernel_w_dh_inv(kid, r, 1.0 / H)
+
+
+@physics
+def kernel_w_dh_inv(kid, r, hinv):
+    """(W, dW/dH) from hinv = 1/H."""
+    w, dwdr = kernel_w_dw_inv(kid, r, hinv)
+    return w, -(3.0 * w + r * dwdr) * hinv
 
 
 def kernel_id(name):

@@ -66,6 +66,7 @@ FIELDS = (
     Field("n", 1, "derived", doc="number density sum_j W(r_ij, H_i)"),
     Field("rho", 1, "derived", snapshot="Density", doc="density m n"),
     Field("vol", 1, "derived", doc="volume 1/n"),
+    Field("h_inv", 1, "derived", doc="1/H (the pair loops multiply by it)"),
     Field("kappa", 1, "derived", snapshot="ConditionNumber", doc="condition number of E"),
     Field("fce", 1, "derived", snapshot="FaceClosureError",
           doc="face closure error (physics.geometry.face_closure_error)"),
@@ -113,11 +114,11 @@ class Pass:
     neighbour_reads: tuple = ()
 
 
-_FORCE_READS = ("x", "ids", "H", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
+_FORCE_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
                 "eta_sfs", "mass", "fce")
 PASSES = (
     Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), neighbour_reads=("x",)),
-    Pass("volumes", ("mass", "n"), ("rho", "vol"), pair=False),
+    Pass("volumes", ("mass", "n", "H"), ("rho", "vol", "h_inv"), pair=False),
     Pass("gradients", ("x", "H", "rho", "velocity"),
          ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor"),
          neighbour_reads=("x", "H", "rho", "velocity")),
@@ -156,7 +157,7 @@ class SchemeParams(NamedTuple):
     upwind_threshold: float = 1.0  # theta at which the jump switch reaches full upwinding
     p_offset: float = 0.0    # subtracted from the flux pressure (flux.pair_flux)
     gamma: float = 1.0       # EOS exponent (physics/eos.py; 1: the paper's linear EOS)
-    dt: float = 0.0          # the step the force pass evaluates rates for (set per call)
+    dt_inv: float = 0.0      # 1/dt of the step the force pass evaluates rates for (0: none)
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:
@@ -181,6 +182,18 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         upwind_threshold=float(sc.upwind_threshold),
         p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0,
         gamma=float(fl.gamma))
+
+
+def real_params(params, dtype):
+    """The record with every float field of type ``dtype`` (np.float32 for a float32 GPU
+    build, whose kernels must not meet a float64 constant)."""
+    return params._replace(**{k: dtype(v) for k, v in params._asdict().items()
+                              if isinstance(v, float)})
+
+
+def with_step(params, dt):
+    """The record for a force pass whose rates are for a step dt (dt <= 0: none yet)."""
+    return params._replace(dt_inv=1.0 / dt if dt > 0.0 else 0.0)
 
 
 def lattice_smoothing_length(box, n, n_ngb):

@@ -27,7 +27,7 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row6, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
-from ..scheme import FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS
+from ..scheme import FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS, with_step
 from .base import Backend, NeighbourRadiusError
 
 
@@ -47,9 +47,10 @@ def density_loop(x, box, start, end, nbr, H, Hcap, ngb_factor, n_out, prm):
         status = H_ITERATE
         for it in range(prm.h_max_iter):
             acc = density_init(prm.kid, h)
+            hinv = 1.0 / h
             for k in range(start[i], end[i]):
                 _, _, _, r2 = separation(x, i, nbr[k], box)
-                acc = density_pair(acc, prm.kid, r2, h)
+                acc = density_pair(acc, prm.kid, r2, h, hinv)
             h, lo, hi, status = density_finish(acc, h, lo, hi, Hcap[i], prm.n_ngb,
                                                prm.h_tol, ngb_factor[i])
             if status != H_ITERATE:
@@ -62,9 +63,9 @@ def density_loop(x, box, start, end, nbr, H, Hcap, ngb_factor, n_out, prm):
 
 
 @loop
-def volume_loop(m, n, rho, vol):
+def volume_loop(m, n, H, rho, vol, h_inv):
     for i in prange(m.shape[0]):
-        rho[i], vol[i] = particle_volume(m[i], n[i])
+        rho[i], vol[i], h_inv[i] = particle_volume(m[i], n[i], H[i])
 
 
 @loop
@@ -73,12 +74,13 @@ def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J
     """Pass 'gradients': B_i, kappa_i and the limited gradients of rho, p and v."""
     for i in prange(start.shape[0]):
         hi = H[i]
+        hinv = 1.0 / hi
         fi = gradient_fields(rho, v, i)
         acc = gradient_init()
         for k in range(start[i], end[i]):
             j = nbr[k]
             dx, dy, dz, r2 = separation(x, i, j, box)
-            acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
+            acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, hinv, H[j], fi,
                                 (rho[j], v[j, 0], v[j, 1], v[j, 2]))
         out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p,
                               prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
@@ -102,8 +104,8 @@ FORCE_COLUMNS = 8
 
 
 @loop
-def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce,
-               prm, fbuf, vbuf, force, vsig, mdot, acc, closure):
+def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m,
+               fce, prm, fbuf, vbuf, force, vsig, mdot, acc, closure):
     """Pass 'forces': F_i, dm_i/dt, v_sig,i and dv_i/dt = F_i / m_i.
 
     Each pair is evaluated once, by the particle of the lower id (so with the operands in id
@@ -121,8 +123,8 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 fbuf[c, i, q] = 0.0
             vbuf[c, i] = 0.0
         for i in range(c * n // T, (c + 1) * n // T):
-            Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                            prm.p_ref, prm.c_s, prm.gamma)
+            Si = face_state(i, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                            prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
             idi = ids[i]
             fm = fx = fy = fz = ax = ay = az = aa = 0.0
             vs = 2.0 * Si[0][9]     # a particle without neighbours: v_sig = 2 c_i
@@ -134,7 +136,7 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                 dx, dy, dz, r2 = separation(x, i, j, box)
                 if not interacts(r2, Si[0][1], H[j]):
                     continue
-                Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                Sj = face_state(j, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
                                 prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
                 # operands in id order (a ghost of lower id: its order, i's side negated);
                 # one call site, so the flux is inlined once
@@ -142,10 +144,9 @@ def force_loop(x, box, start, end, nbr, ids, H, vol, rho, v, B, grho, gp, J, eta
                     Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
                 else:
                     Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
-                Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
+                Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
                 Fm, Fx, Fy, Fz = sgn * Fm, sgn * Fx, sgn * Fy, sgn * Fz
                 Ax, Ay, Az = sgn * Ax, sgn * Ay, sgn * Az
-                A = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
                 fx += Fx
                 fy += Fy
                 fz += Fz
@@ -430,7 +431,8 @@ class CPUBackend(Backend):
         return int(bad)
 
     def volumes(self, mass):
-        volume_loop(self.own(mass), self.own("n"), self.own("rho"), self.own("vol"))
+        volume_loop(self.own(mass), self.own("n"), self.own("H"), self.own("rho"),
+                    self.own("vol"), self.own("h_inv"))
         self._stale("volumes", mass=mass)
 
     def gradients(self, velocity):
@@ -465,9 +467,10 @@ class CPUBackend(Backend):
         self._refresh("forces", velocity=velocity, mass=mass)
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
-        force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["vol"],
+        force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["h_inv"],
+                   f["vol"],
                    f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
-                   f["eta_sfs"], f[mass], f["fce"], self.params._replace(dt=float(dt)),
+                   f["eta_sfs"], f[mass], f["fce"], with_step(self.params, float(dt)),
                    self._fbuf, self._vbuf, f["force"], f["vsig"], f["mdot"], f["acc"],
                    f["closure"])
         self.add_time("forces", time.perf_counter() - t0)

@@ -7,13 +7,13 @@ limiter -> Riemann problem in the frame moving with v_f = (v_a + v_b)/2 along n 
 pressure and viscous momentum flux (docs/method.md sections 2-5).
 
 Particle data are passed as tuples:
-  P = (V, H, rho, p, vx, vy, vz, m, FCE), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
+  P = (V, H, rho, p, vx, vy, vz, m, FCE, c, 1/H), B = 6-tuple (symmetric E^-1), grho, gp = 3-tuples,
   J = 9-tuple velocity gradient (row-major), eta_sfs = eddy viscosity.
 """
 import math
 
 from ..jit import physics
-from ..kernels import kernel_w_dw
+from ..kernels import kernel_w_dw_inv
 from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
@@ -43,19 +43,19 @@ def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive, first_ord
 
 
 @physics
-def pair_flux(dx, dy, dz, r, kid,
+def pair_flux(dx, dy, dz, r, rinv, kid,
               Pa, Ba, gra, gpa, Ja, sfs_a,
               Pb, Bb, grb, gpb, Jb, sfs_b,
-              eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt, p_cap_factor,
+              eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt_inv, p_cap_factor,
               upwind_scale, upwind_switch, upwind_threshold, p_offset):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
-    receives exactly the negatives) and the face area vector (Ax, Ay, Az) = A_ab.
+    receives exactly the negatives), the face area vector (Ax, Ay, Az) = A_ab and |A_ab|.
 
-    (dx, dy, dz) = x_b - x_a (minimum image), r its length, kid the kernel id.
+    (dx, dy, dz) = x_b - x_a (minimum image), r its length, rinv = 1/r, kid the kernel id.
     Lagrangian frame (MFM): the face moves with the contact, dm = 0, F = -p* A (+ viscous).
     Eulerian frame: fixed particles, the lab-frame flux (mass and momentum, advective part
-    included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt is the step the rates
-    are for (used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
+    included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt_inv is 1/dt of the step
+    the rates are for (0 before the first step; used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
     on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
     velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`)
     and the whole velocity jump of the Eulerian one (:func:`_scaled_lab_jump`), as a floor
@@ -68,24 +68,25 @@ def pair_flux(dx, dy, dz, r, kid,
     the larger of the two particles' (c_s for the linear EOS; GIZMO takes the larger of the
     reconstructed states', which differ from the particles' by O(H grad c)).
     """
-    Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea, ca = Pa
-    Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb, cb = Pb
+    Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea, ca, hinva = Pa
+    Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb, cb, hinvb = Pb
     c_s = max(ca, cb)
     Wa = 0.0
     dWa = 0.0
     Wb = 0.0
     dWb = 0.0
     if r < Ha:
-        Wa, dWa = kernel_w_dw(kid, r, Ha)
+        Wa, dWa = kernel_w_dw_inv(kid, r, hinva)
     if r < Hb:
-        Wb, dWb = kernel_w_dw(kid, r, Hb)
+        Wb, dWb = kernel_w_dw_inv(kid, r, hinvb)
     Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
     Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     if not (Aabs > 0.0):
-        return 0.0, 0.0, 0.0, 0.0, Ax, Ay, Az
-    nx = Ax / Aabs
-    ny = Ay / Aabs
-    nz = Az / Aabs
+        return 0.0, 0.0, 0.0, 0.0, Ax, Ay, Az, Aabs
+    ainv = 1.0 / Aabs
+    nx = Ax * ainv
+    ny = Ay * ainv
+    nz = Az * ainv
 
     hx = 0.5 * dx
     hy = 0.5 * dy
@@ -137,7 +138,7 @@ def pair_flux(dx, dy, dz, r, kid,
             g = 0.0
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                        rhoa, dvn, pa, rhob, -dvn, pb, c_s,
-                                       _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz,
+                                       _pressure_cap(Pa, Pb, dx, dy, dz, rinv, nx, ny, nz,
                                                      p_cap_factor))
         Fx = -(pstar - p_offset) * Ax
         Fy = -(pstar - p_offset) * Ay
@@ -147,17 +148,18 @@ def pair_flux(dx, dy, dz, r, kid,
             Fy -= g * Aabs * (vy_R - vy_L)
             Fz -= g * Aabs * (vz_R - vz_L)
 
-    dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b,
+    dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, rinv, Ja, Jb, sfs_a, sfs_b,
                                   vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
-                                  c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, dt)
-    return dm, Fx, Fy, Fz, Ax, Ay, Az
+                                  c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb,
+                                  dt_inv)
+    return dm, Fx, Fy, Fz, Ax, Ay, Az, Aabs
 
 
 @physics
-def _pressure_cap(Pa, Pb, dx, dy, dz, r, nx, ny, nz, factor):
+def _pressure_cap(Pa, Pb, dx, dy, dz, rinv, nx, ny, nz, factor):
     """riemann.pressure_cap of the pair from its particle states."""
     return pressure_cap(Pa[2], Pa[3], Pb[2], Pb[3], Pb[4] - Pa[4], Pb[5] - Pa[5],
-                        Pb[6] - Pa[6], dx / r, dy / r, dz / r, nx, ny, nz, factor)
+                        Pb[6] - Pa[6], dx * rinv, dy * rinv, dz * rinv, nx, ny, nz, factor)
 
 
 @physics
@@ -193,18 +195,17 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 
 
 @physics
-def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz, eta,
-                 visc_mode, visc_limit, c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb,
-                 dt):
+def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, rinv, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz,
+                 eta, visc_mode, visc_limit, c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma,
+                 mb, dt_inv):
     """Add the viscous + SFS face force +tau . A (paper eq. 4.2) to (dm, F)."""
     eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
     if eta_f > 0.0:
         if visc_limit == VISC_GIZMO:
-            vx, vy, vz = gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, eta_f,
-                                                  Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob,
-                                                  ma, mb, c_s, dt)
+            vx, vy, vz = gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, rinv,
+                                                  eta_f, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa,
+                                                  rhob, ma, mb, c_s, dt_inv)
         else:
-            rinv = 1.0 / r
             vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,
                                             dz * rinv, r, eta_f, Ax, Ay, Az, visc_limit,
                                             (1e-8 * c_s) ** 2)
@@ -215,10 +216,10 @@ def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, Ja, Jb, sfs_a, sfs_b, dvx, dvy, 
 
 
 @physics
-def signal_velocity(dx, dy, dz, r, dvx, dvy, dvz, c_sum):
+def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
     """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =
-    c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6)."""
-    w = (dvx * dx + dvy * dy + dvz * dz) / r
+    c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6); rinv = 1/r."""
+    w = (dvx * dx + dvy * dy + dvz * dz) * rinv
     return c_sum - min(0.0, w)
 
 

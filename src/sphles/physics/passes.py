@@ -15,7 +15,7 @@ index, compiled with ``jit.physics`` for the CPU and, through numba-cuda, as dev
 import math
 
 from ..jit import physics
-from ..kernels import kernel_w, kernel_w_dh
+from ..kernels import kernel_w_dh, kernel_w_dh_inv, kernel_w_inv
 from .eos import barotropic_internal_energy, barotropic_pressure, sound_speed
 from .flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux, signal_velocity
 from .geometry import (effective_neighbour_number, face_closure_error, minimum_image,
@@ -78,10 +78,10 @@ def density_init(kid, h):
 
 
 @physics
-def density_pair(acc, kid, r2, h):
-    """Add neighbour j at squared distance r2 to (n_i, dn_i/dH_i)."""
+def density_pair(acc, kid, r2, h, hinv):
+    """Add neighbour j at squared distance r2 to (n_i, dn_i/dH_i); hinv = 1/h."""
     if r2 < h * h:
-        w, dw = kernel_w_dh(kid, math.sqrt(r2), h)
+        w, dw = kernel_w_dh_inv(kid, math.sqrt(r2), hinv)
         return acc[0] + w, acc[1] + dw
     return acc
 
@@ -110,9 +110,10 @@ def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
 
 
 @physics
-def particle_volume(m, n):
-    """rho_i = m_i n_i, V_i = 1/n_i (docs/method.md section 1)."""
-    return m * n, 1.0 / n
+def particle_volume(m, n, H):
+    """rho_i = m_i n_i, V_i = 1/n_i (docs/method.md section 1) and 1/H_i (the pair loops'
+    kernel evaluations multiply by it instead of dividing by H per pair)."""
+    return m * n, 1.0 / n, 1.0 / H
 
 
 # -- gradients (docs/method.md sections 2-3) -------------------------------------------------
@@ -127,9 +128,9 @@ def gradient_init():
 
 
 @physics
-def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hj, fi, fj):
+def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hinv, hj, fi, fj):
     """Add neighbour j (fields f = (rho, vx, vy, vz)): the extremes over r < max(H_i, H_j),
-    the MLS sums over r < H_i."""
+    the MLS sums over r < H_i (hinv = 1/H_i)."""
     hm = max(hi, hj)
     if r2 >= hm * hm:
         return acc
@@ -142,7 +143,7 @@ def gradient_pair(acc, kid, dx, dy, dz, r2, hi, hj, fi, fj):
           max(ex[4], dv), min(ex[5], dv), max(ex[6], dw), min(ex[7], dw))
     d2 = max(d2, r2)
     if r2 < hi * hi:
-        wk = kernel_w(kid, math.sqrt(r2), hi)
+        wk = kernel_w_inv(kid, math.sqrt(r2), hinv)
         wx = wk * dx
         wy = wk * dy
         wz = wk * dz
@@ -235,20 +236,22 @@ def filter_width(H, f):
 
 # -- forces (paper eq. 4.2; docs/method.md sections 2-5) -------------------------------------
 @physics
-def face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s, gamma):
-    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz, m, FCE, c), B, grad rho,
-    grad p, J, eta_SFS), p and the sound speed c from the barotropic EOS (paper eq. 4.3;
-    physics/eos.py)."""
+def face_state(i, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_ref, p_ref, c_s,
+               gamma):
+    """Particle i's side of a face: ((V, H, rho, p, vx, vy, vz, m, FCE, c, 1/H), B,
+    grad rho, grad p, J, eta_SFS), p and the sound speed c from the barotropic EOS (paper
+    eq. 4.3; physics/eos.py)."""
     r = rho[i]
     return ((vol[i], H[i], r, barotropic_pressure(r, rho_ref, p_ref, c_s, gamma),
-             v[i, 0], v[i, 1], v[i, 2], m[i], fce[i], sound_speed(r, rho_ref, c_s, gamma)),
+             v[i, 0], v[i, 1], v[i, 2], m[i], fce[i], sound_speed(r, rho_ref, c_s, gamma),
+             h_inv[i]),
             row6(B, i), row3(grho, i), row3(gp, i), row9(J, i), eta_sfs[i])
 
 
 @physics
 def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
-    """(dm, Fx, Fy, Fz, v_sig, Ax, Ay, Az) of particle a from its face with b (b receives
-    the exact negatives of the rates and of the face area A_ab); zero for
+    """(dm, Fx, Fy, Fz, v_sig, Ax, Ay, Az, |A|) of particle a from its face with b (b
+    receives the exact negatives of the rates and of the face area A_ab); zero for
     r >= max(H_a, H_b).
 
     Backends call it with a the particle of the lower id, so that the pair's rates are one
@@ -258,19 +261,20 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
     Pb, Bb, grb, gpb, Jb, eb = Sb
     hm = max(Pa[1], Pb[1])
     if r2 >= hm * hm:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
-    Fm, Fx, Fy, Fz, Ax, Ay, Az = pair_flux(dx, dy, dz, r, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
+    rinv = 1.0 / r
+    Fm, Fx, Fy, Fz, Ax, Ay, Az, Aabs = pair_flux(dx, dy, dz, r, rinv, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
                                Pb, Bb, grb, gpb, Jb, eb, prm.eta, prm.visc_mode,
                                prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
-                               prm.dt, prm.p_cap_factor, prm.upwind_scale,
+                               prm.dt_inv, prm.p_cap_factor, prm.upwind_scale,
                                prm.upwind_switch, prm.upwind_threshold, prm.p_offset)
-    w = signal_velocity(dx, dy, dz, r, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6],
+    w = signal_velocity(dx, dy, dz, rinv, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6],
                         Pa[9] + Pb[9])
     if prm.frame == FRAME_EULERIAN:
         w = max(w, eulerian_signal_velocity(Pa[4], Pa[5], Pa[6], Pb[4], Pb[5], Pb[6],
                                             max(Pa[9], Pb[9])))
-    return Fm, Fx, Fy, Fz, w, Ax, Ay, Az
+    return Fm, Fx, Fy, Fz, w, Ax, Ay, Az, Aabs
 
 
 @physics
@@ -404,11 +408,13 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt, closure, rho_r
             and math.isfinite(H)):
         bad = 1.0
     v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    # float64 throughout (1.0 * promotes float32), so that the three tuples are homogeneous
-    # in any precision.
-    sums = (1.0 * m, 1.0 * (m * v2), 1.0 * (m * v[0]), 1.0 * (m * v[1]), 1.0 * (m * v[2]),
-            1.0 * (vol * vorticity_squared(J)),
-            1.0 * (vol * eta_sfs * deviatoric_strain_squared(J)), bad,
-            1.0 * (m * barotropic_internal_energy(rho, rho_ref, p_ref, c_s, gamma)), 1.0 * vol)
-    return (sums, (1.0 * rho, 1.0 * H, 1.0 * dt),
-            (1.0 * rho, 1.0 * math.sqrt(v2), 1.0 * kappa, 1.0 * H, 1.0 * closure))
+    # float64 throughout (float() promotes float32: the reductions accumulate over N
+    # particles, and u(rho) cancels to O(rho - rho_ref)), so that the three tuples are
+    # homogeneous in any precision.
+    sums = (float(m), float(m * v2), float(m * v[0]), float(m * v[1]), float(m * v[2]),
+            float(vol * vorticity_squared(J)),
+            float(vol * eta_sfs * deviatoric_strain_squared(J)), float(bad),
+            float(m) * barotropic_internal_energy(float(rho), float(rho_ref), float(p_ref),
+                                                  float(c_s), float(gamma)), float(vol))
+    return (sums, (float(rho), float(H), float(dt)),
+            (float(rho), float(math.sqrt(v2)), float(kappa), float(H), float(closure)))

@@ -28,6 +28,17 @@ def hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
 
 
 @physics
+def hllc_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
+    """The p* of :func:`hllc_star` alone (the Lagrangian flux needs no S*: one division
+    fewer per pair)."""
+    S_L = min(v_L, v_R) - c
+    S_R = max(v_L, v_R) + c
+    a = rho_L * (S_L - v_L)
+    b = rho_R * (S_R - v_R)
+    return (p_L * b - p_R * a + a * b * (v_R - v_L)) / (b - a)
+
+
+@physics
 def kt_momentum_flux(rho_L, v_L, p_L, rho_R, v_R, p_R, c):
     """Kurganov-Tadmor interface in MFM form (Kurganov & Tadmor 2000; paper App. A).
 
@@ -113,10 +124,10 @@ def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j
     p_max); else the HLLC p* of the first-order (particle) states if finite and >= 0; else
     the p* with the velocity jump ignored, (p_i rho_j + p_j rho_i)/(rho_i + rho_j), clipped
     at zero.  Never returns NaN for finite input."""
-    p, _ = hllc_star(rho_L, v_L, p_L, rho_R, v_R, p_R, c)
+    p = hllc_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, c)
     if p >= 0.0 and p <= P_CAP_RETRY * p_max and math.isfinite(p):
         return p
-    p, _ = hllc_star(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
+    p = hllc_pressure(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
     if p >= 0.0 and math.isfinite(p):
         return p
     s = rho_i + rho_j

@@ -119,14 +119,13 @@ def mean_gradient(Ji, Jj):
 
 
 @physics
-def two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz):
+def two_point_velocity(dvx, dvy, dvz, dx, dy, dz, rinv, nx, ny, nz):
     """u = [dv (x.n) + x (dv.n) - 2/3 (dv.x) n] / r, the velocity jump that the two-point
     deviatoric stress eta (dv x^T + x dv^T - 2/3 (dv.x) I) / r^2 puts through the face:
-    its force on i is eta |A| u / r (dv = v_j - v_i, x = x_j - x_i, n = A/|A|)."""
+    its force on i is eta |A| u / r (dv = v_j - v_i, x = x_j - x_i, n = A/|A|, rinv = 1/r)."""
     xn = dx * nx + dy * ny + dz * nz
     dn = dvx * nx + dvy * ny + dvz * nz
     dx2 = (2.0 / 3.0) * (dvx * dx + dvy * dy + dvz * dz)
-    rinv = 1.0 / r
     return ((dvx * xn + dx * dn - dx2 * nx) * rinv, (dvy * xn + dy * dn - dx2 * ny) * rinv,
             (dvz * xn + dz * dn - dx2 * nz) * rinv)
 
@@ -135,9 +134,11 @@ def two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz):
 def hll_viscous_weight(v_hll, rho_f, r, eta_f):
     """k = (0.2 + K)/(0.2 + K + K^2), K = v_hll rho_f r / eta_f the face Reynolds number of
     the signal speed: the HLL-type term 2 k rho_f v_hll |A| u is the two-point viscous flux
-    eta |A| 2u / r for K -> 0 and falls off as 1/K for K >> 1."""
-    K = v_hll * rho_f * r / eta_f
-    return (0.2 + K) / (0.2 + K + K * K)
+    eta |A| 2u / r for K -> 0 and falls off as 1/K for K >> 1.  Evaluated with one
+    division, as (0.2 eta + X) eta / ((0.2 eta + X) eta + X^2), X = v_hll rho_f r."""
+    X = v_hll * rho_f * r
+    a = (0.2 * eta_f + X) * eta_f
+    return a / (a + X * X)
 
 
 @physics
@@ -160,15 +161,14 @@ def gizmo_limit_component(F, hll, F_dir, p_tot):
     only shrink (or cancel) a mean-gradient flux that disagrees with the two-point estimate.
     A component of F' against F_dir is dropped where |F_dir| > OVERSHOOT |F'|.
     """
+    # the caps as clamps (min/max, no division): the loop stays free of data-dependent
+    # branches (GIZMO rescales, hll * cap / |hll|: the same value but for round-off)
     cap = HLL_CAP * p_tot
-    if abs(hll) > cap:
-        hll *= cap / abs(hll)
+    hll = min(max(hll, -cap), cap)
+    cap = max(0.5 * abs(F), HLL_CAP_ALIGNED * p_tot)
     if F * hll <= 0.0:
         cap = HLL_CAP_OPPOSED * p_tot
-    else:
-        cap = max(0.5 * abs(F), HLL_CAP_ALIGNED * p_tot)
-    if abs(hll) > cap:
-        hll *= cap / abs(hll)
+    hll = min(max(hll, -cap), cap)
     Fl = minmod(F, F + hll)
     if F_dir * Fl < 0.0 and abs(F_dir) > OVERSHOOT * abs(Fl):
         return 0.0
@@ -176,8 +176,8 @@ def gizmo_limit_component(F, hll, F_dir, p_tot):
 
 
 @physics
-def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay, Az, Aabs,
-                             nx, ny, nz, rho_i, rho_j, m_i, m_j, c_s, dt):
+def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f, Ax, Ay, Az,
+                             Aabs, nx, ny, nz, rho_i, rho_j, m_i, m_j, c_s, dt_inv):
     """Viscous momentum change rate of i from the face with j (face A_ij = |A| n) as GIZMO
     builds it (Hopkins 2016, MNRAS 466, 3387; GIZMO's Navier-Stokes viscosity,
     docs/method.md section 5).
@@ -188,22 +188,20 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay
     k = :func:`hll_viscous_weight`), the two-point force eta_f |A| u / r and
     p_tot = min(m_i, m_j) |dv| / dt.  Then the pair's work: F is dropped if F.dv < 0 (it
     would raise the pair's relative kinetic energy; beyond round-off: WORK_ROUND_OFF,
-    DV_FLOOR), and
-    scaled down so that
-    |F.dv| dt <= (m_i + m_j) |dv|^2 / 4.  dt <= 0 (the first evaluation) switches the
-    dt-based caps off.  GIZMO's lab-frame cap on the energy-equation flux F.v_face is left
+    DV_FLOOR), and scaled down so that |F.dv| dt <= (m_i + m_j) |dv|^2 / 4.  rinv = 1/r;
+    dt_inv = 1/dt, 0 before the first step, which switches the dt-based caps off.  GIZMO's lab-frame cap on the energy-equation flux F.v_face is left
     out: sphles has no energy equation, and the cap would break Galilean invariance.
     """
     Fx, Fy, Fz = stress_dot_area(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
-    ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, r, nx, ny, nz)
+    ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, rinv, nx, ny, nz)
     rho_f = 0.5 * (rho_i + rho_j)
-    v_hll = 0.5 * abs(dvx * dx + dvy * dy + dvz * dz) / r + c_s
+    v_hll = 0.5 * abs(dvx * dx + dvy * dy + dvz * dz) * rinv + c_s
     g = 2.0 * rho_f * hll_viscous_weight(v_hll, rho_f, r, eta_f) * v_hll * Aabs
-    fd = eta_f * Aabs / r
+    fd = eta_f * Aabs * rinv
     dv2 = dvx * dvx + dvy * dvy + dvz * dvz
     p_tot = math.inf
-    if dt > 0.0:
-        p_tot = min(m_i, m_j) * math.sqrt(dv2) / dt
+    if dt_inv > 0.0:
+        p_tot = min(m_i, m_j) * math.sqrt(dv2) * dt_inv
     Fx = gizmo_limit_component(Fx, g * ux, fd * ux, p_tot)
     Fy = gizmo_limit_component(Fy, g * uy, fd * uy, p_tot)
     Fz = gizmo_limit_component(Fz, g * uz, fd * uz, p_tot)
@@ -211,14 +209,14 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, eta_f, Ax, Ay
     # the switch must not flip on round-off, or the scheme would depend on the frame: a
     # force perpendicular to dv is kept, and so is any force where |dv| is below the
     # velocity floor 1e-8 c_s (there the direction of dv is round-off, e.g. two particles
-    # at rest in one frame and moving together in another)
-    if (dv2 > (DV_FLOOR * c_s) ** 2
-            and work < -WORK_ROUND_OFF * math.sqrt((Fx * Fx + Fy * Fy + Fz * Fz) * dv2)):
+    # at rest in one frame and moving together in another).  work < -eps |F| |dv| is
+    # tested squared (no square root).
+    if (work < 0.0 and dv2 > (DV_FLOOR * c_s) ** 2
+            and work * work > WORK_ROUND_OFF ** 2 * ((Fx * Fx + Fy * Fy + Fz * Fz) * dv2)):
         return 0.0, 0.0, 0.0
-    if dt > 0.0:
-        ke = 0.25 * (m_i + m_j) * dv2
-        q = work * dt
-        if q > ke:
-            s = ke / q
+    if dt_inv > 0.0:
+        ke_rate = 0.25 * (m_i + m_j) * dv2 * dt_inv      # (m_i + m_j) |dv|^2 / (4 dt)
+        if work > ke_rate:
+            s = ke_rate / work
             return Fx * s, Fy * s, Fz * s
     return Fx, Fy, Fz

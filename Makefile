@@ -1,26 +1,35 @@
 # Two commands: `make run` (the quick-start Taylor-Green job) and `make test`.
-# Each creates the virtual environment .venv on first use.
+# Each creates the virtual environment .venv on first use; `make run` installs only what the
+# run needs (numpy, numba, h5py, matplotlib), `make test` adds the [test] extra (numba-cuda
+# for the simulator and PTX tests, yt, mpi4py and MPICH: about 1.2 GB).
 PYTHON ?= python3
 VENV ?= .venv
-STAMP := $(VENV)/.installed-stamp
+BASE_STAMP := $(VENV)/.installed-base
+TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: run test bench clean
 
-$(STAMP): pyproject.toml
+$(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q -e '.[test]'
-	touch $(STAMP)
 
-run: $(STAMP)
+$(BASE_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(VENV)/bin/pip install -q -e .
+	touch $(BASE_STAMP)
+
+$(TEST_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(VENV)/bin/pip install -q -e '.[test]'
+	touch $(BASE_STAMP) $(TEST_STAMP)
+
+run: $(BASE_STAMP)
 	$(VENV)/bin/sphles run examples/taylor_green_small.toml --force
 	$(VENV)/bin/sphles analyze runs/taylor_green_small
 	$(VENV)/bin/sphles plot runs/taylor_green_small --time 14 --slices R -o runs/taylor_green_small/figures/energy.png
 
-test: $(STAMP)
+test: $(TEST_STAMP)
 	$(VENV)/bin/python -m pytest
 
-bench: $(STAMP)
+bench: $(BASE_STAMP)
 	$(VENV)/bin/python benchmarks/bench_step.py
 
 clean:

@@ -97,7 +97,11 @@ def _cmd_analyze(args):
 
 def _cmd_study(args):
     from .study import main_study
-    return main_study(args)
+    rc, report_dir = main_study(args)
+    if report_dir is not None:
+        from .report import write_report
+        print(f"report: {write_report(report_dir)}")
+    return rc
 
 
 def _cmd_report(args):

@@ -442,7 +442,9 @@ class StudyRunner:
 
 
 def main_study(args):
-    """``sphles study`` (see build_parser in cli.py)."""
+    """``sphles study`` (see build_parser in cli.py): (exit code, study directory to report
+    on, or None).  The report itself is drawn by the caller (cli._cmd_study), so that this
+    module does not import the report module, which imports it."""
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: expected at least 1")
     study = load_study(args.study, args.set or [])
@@ -456,9 +458,6 @@ def main_study(args):
             print(f"{r.name:28s} {a:12s} {detail}")
             print(f"    sphles run {study.base} -o {out / r.name} " + " ".join(
                 f"--set '{o}'" for o in study.overrides + r.overrides + (args.set or [])))
-        return 0
+        return 0, None
     rc = runner.run()
-    if not args.no_report and rc != 130:
-        from .report import write_report
-        print(f"report: {write_report(out)}")
-    return rc
+    return rc, (out if not args.no_report and rc != 130 else None)

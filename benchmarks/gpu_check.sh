@@ -7,7 +7,8 @@
 # 1. the CUDA tests on the device (tests/test_cuda.py);
 # 2. sphles bench --backend cuda at 64^3, 128^3, 256^3 (float64; 128^3 also float32) and
 #    512^3 if it fits in the GPU's memory: s/step, pair evaluations/s, bytes per particle,
-#    GPU memory in use;
+#    GPU memory in use, candidates per interacting pair; 2b. the roofline model of
+#    benchmarks/performance_model.py printed beside the measured s/step;
 # 3. 20 steps at 32^3 on GPU and CPU, compared field by field; 3b. 2 MPI ranks sharing the
 #    GPU against one process (5 steps, where mpiexec and mpi4py are installed);
 # 4. a 128^3 Taylor-Green run for the time left, its series compared with the CPU's at
@@ -26,7 +27,7 @@ elapsed() { echo $(( $(date +%s) - T0 )); }
 if [ "${1:-}" = "--tiny" ]; then
     export NUMBA_ENABLE_CUDASIM=1
     BENCH="8"; BENCH32="8"; CMP_N=8; CMP_STEPS=2; SERIES_N=8; SERIES_S=5; CPU_STEPS=2
-    BIG=""; TEST_ARGS="-k three_steps or ptx"; T_TEST=600; T_BENCH=600; BSTEPS="--steps 1 --repeats 1"
+    BIG=""; TEST_ARGS="-k three_steps"; T_TEST=600; T_BENCH=600; BSTEPS="--steps 1 --repeats 1"
 else
     export NUMBA_ENABLE_CUDASIM=0
     BENCH="64 128 256"; BENCH32="128"; CMP_N=32; CMP_STEPS=20; SERIES_N=128; SERIES_S=90
@@ -61,6 +62,11 @@ PY
         echo "512^3 does not fit in the free GPU memory" | tee "$OUT/bench_512.txt"
     fi
 fi
+
+echo "== 2b. roofline model beside the measured step ($(elapsed) s)"
+timeout 120 $PY benchmarks/performance_model.py --n $BENCH --bench "$OUT/bench_f64.json" \
+    "$OUT/bench_f32.json" > "$OUT/model.txt" 2>&1
+echo "model exit $?"; grep "H100" "$OUT/model.txt"
 
 echo "== 3. $CMP_N^3, $CMP_STEPS steps, GPU vs CPU ($(elapsed) s)"
 timeout 100 $PY benchmarks/gpu_check.py compare --n $CMP_N --steps $CMP_STEPS \

@@ -7,8 +7,6 @@ and, on a GPU, FMA contraction.  Each of these changes results at round-off only
 must agree to 1e-12 relative to their largest magnitude (float64).
 """
 import os
-import subprocess
-import sys
 
 import h5py
 import numpy as np
@@ -198,32 +196,3 @@ def test_checkpoint_resumes_on_the_other_backend(tmp_path, in_repo, first, secon
     for k in ("Coordinates", "Velocities", "Density", "SmoothingLength"):
         scale = float(np.max(np.abs(sa[k])))
         assert np.max(np.abs(sa[k] - sb[k])) <= TOL * scale, k
-
-
-_PTX_SCRIPT = r"""
-import sys, numpy as np
-import numba.cuda.dispatcher as dispatcher
-
-class StandInDevice:          # nested device functions ask for the current device's cc
-    compute_capability = (9, 0)
-
-dispatcher.get_current_device = lambda: StandInDevice()
-from sphles.backends import cuda as cb
-from sphles.sfs import get_model
-models = [get_model(m).function for m in ("sigma", "smagorinsky", "wale", "vreman")]
-for real in (np.float64, np.float32):
-    ptx = cb.compile_ptx_all(real, cc=(9, 0), sfs_functions=models)
-    assert all(".entry" in p for p in ptx.values())
-    print(np.dtype(real).name, len(ptx))
-"""
-
-
-def test_every_kernel_compiles_to_ptx_without_a_gpu():
-    """The simulator runs Python, so it cannot tell whether a kernel compiles: lower every
-    kernel through NVVM for sm_90 in both precisions."""
-    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="0")
-    r = subprocess.run([sys.executable, "-c", _PTX_SCRIPT], env=env, capture_output=True,
-                       text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
-    n = len(__import__("sphles.backends.cuda", fromlist=["KERNELS"]).KERNELS) + 4
-    assert f"float64 {n}" in r.stdout and f"float32 {n}" in r.stdout

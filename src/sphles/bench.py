@@ -77,6 +77,7 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
     keys = sorted({k for p in passes for k in p})
     per_pass = {k: statistics.median(p.get(k, 0.0) for p in passes) for k in keys}
     pairs = interacting_pairs(sim)
+    candidates = sim.backend.candidate_pairs()
     N = sim.n
     mem = device_memory(sim)
     return {
@@ -90,6 +91,9 @@ def bench_case(n, n_ngb=128.0, precision="float64", threads=0, steps=5, repeats=
         "pair_evaluations_per_second": 2 * pairs / sps,   # gradient pass + force pass
         "seconds_per_pass": per_pass,
         "list_entries_per_particle": sim.pair_count / N,
+        # distance checks of a pair pass per interacting pair (Verlet list entries on the
+        # CPU, particles of the visited cells on the GPU)
+        "candidates_per_interacting_pair": candidates / pairs if pairs else None,
         "array_bytes_per_particle": simulation_bytes(sim) / N,
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "step_medians_over": f"{repeats} x {steps} steps",
@@ -121,6 +125,9 @@ def run_and_report(args):
             print(f"  pair evaluations / s    {r['pair_evaluations_per_second'] / 1e6:.2f} M "
                   f"({r['interacting_pairs_per_particle']:.1f} interacting pairs per particle, "
                   f"2 pair passes)")
+            if r["candidates_per_interacting_pair"]:
+                print(f"  candidates / pair       {r['candidates_per_interacting_pair']:.2f} "
+                      f"(distance checks per interacting pair)")
             for k, v in r["seconds_per_pass"].items():
                 print(f"    {k:18s} {v:.4f} s  ({100 * v / r['seconds_per_step']:.0f} %)")
             print(f"  arrays                  {r['array_bytes_per_particle']:.0f} B per particle")

@@ -71,8 +71,9 @@ def loop(fn=None, *, parallel=True):
 # each physics function and kernel is compiled from its own source with every float constant
 # cast to the run's type, and every call to another physics function directed to that
 # function's variant.  The float64 build compiles the source as written, so its results do
-# not change.  Accumulators that must stay float64 say so explicitly (float(x), a float64
-# array), which the transform leaves alone.
+# not change.  float(n) of an int means "n as a real of the run's type" (float32 there).
+# Accumulators that must stay float64 say so explicitly (np.float64(x), a float64 array),
+# which the transform leaves alone.
 import ast as _ast
 import inspect as _inspect
 import math as _math
@@ -101,6 +102,12 @@ class _RealConstants(_ast.NodeTransformer):
         if isinstance(node.value, float):
             return self._cast(node)
         return node
+
+    def visit_Call(self, node):
+        # float(x): "x in the run's real type" (an int or a float64 made a real)
+        if isinstance(node.func, _ast.Name) and node.func.id == "float":
+            node.func = _ast.copy_location(_ast.Name("_real_", _ast.Load()), node.func)
+        return self.generic_visit(node)
 
     def visit_Name(self, node):
         if isinstance(node.ctx, _ast.Load):
@@ -141,6 +148,8 @@ def real_source_variant(fn, real, extra=None):
             ns[alias] = real_variant(ns[name], real)
     fdef.decorator_list = []
     tree = _ast.fix_missing_locations(_RealConstants(ns, rename).visit(tree))
+    # a name of its own: numba's on-disk cache indexes a function by file and name
+    fdef.name = f"{fdef.name}__{real}"
     ns["_real_"] = real
     exec(compile(tree, _inspect.getsourcefile(fn), "exec"), ns)
     return ns[fdef.name]
@@ -154,7 +163,7 @@ def real_variant(fn, real):
     key = (fn.py_func, str(real))
     v = _VARIANTS.get(key)
     if v is None:
-        v = numba.njit(fastmath=FASTMATH, error_model="numpy")(
+        v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy")(
             real_source_variant(fn.py_func, real))
         _VARIANTS[key] = v
     return v

@@ -17,15 +17,16 @@ from .jit import loop
 from .physics.geometry import minimum_image
 
 
-def cell_layout(box, cell_min):
-    """Number of cells per dimension (>= 1) so that every cell is at least ``cell_min`` wide,
-    and the reach m (cells to visit either side) so that m cells span the search radius."""
+def cell_layout(box, cell_min, split=2):
+    """Number of cells per dimension (>= 1) so that every cell is at least ``cell_min /
+    split`` wide, and the reach m = split (cells to visit either side) so that m cells span
+    the search radius ``cell_min``."""
     box = np.asarray(box, dtype=np.float64)
     # Cells of half the search radius: 5^3 cells of (r/2)^3 hold 15.6 r^3 of candidates
-    # against 27 r^3 for 3^3 cells of width r (1.7x fewer distance checks).
-    ncell = np.maximum(1, np.floor(box / (0.5 * cell_min))).astype(np.int64)
-    reach = 2
-    return ncell, reach
+    # against 27 r^3 for 3^3 cells of width r (1.7x fewer distance checks).  The CUDA walk
+    # uses finer cells and skips those beyond the search radius (backends/cuda.py).
+    ncell = np.maximum(1, np.floor(box / (cell_min / split))).astype(np.int64)
+    return ncell, int(split)
 
 
 @loop(parallel=False)

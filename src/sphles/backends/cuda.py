@@ -32,7 +32,8 @@ import numpy as np
 from numba import cuda, types
 
 from .. import neighbours as nb
-from ..jit import physics
+from ..jit import physics, real_source_variant, real_variant
+from ..physics.geometry import minimum_image
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
                               density_pair, displacement_squared, drift, eulerian_correct,
                               eulerian_predict, face_state, filter_width,
@@ -40,12 +41,17 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
+from ..physics.eos import sound_speed
 from ..physics.flux import FRAME_EULERIAN
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      fields_with_role)
+                      fields_with_role, real_params, with_step)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
+#: Cells per search radius of the device grid: the walk visits (2 CELL_SPLIT + 1)^3 cells of
+#: width >= R / CELL_SPLIT and skips those wholly beyond the cull radius (visited_rank).
+#: The simulator calls a device function per visited cell from Python: coarser cells there.
+CELL_SPLIT = 2 if SIMULATOR else 3
 # The simulator runs every thread as a Python thread: small blocks keep it fast.
 #: Threads per block of the particle kernels (a power of two: the reductions halve it).
 TPB = 32 if SIMULATOR else 128
@@ -93,6 +99,35 @@ def visited_cell(q, cf, g):
     cb = b if 2 * reach + 1 >= n1 else (c1 - reach + b + n1) % n1
     ce = e if 2 * reach + 1 >= n2 else (c2 - reach + e + n2) % n2
     return (ca * n1 + cb) * n2 + ce
+
+
+@physics
+def cell_gap2(x0, x1, x2, cf, box, g):
+    """Squared distance from the point x to the nearest point of the (periodic) cell cf."""
+    n0, n1, n2, _ = g
+    c0 = cf // (n1 * n2)
+    c1 = (cf // n2) % n1
+    c2 = cf % n2
+    return (_axis_gap(x0, c0, n0, box[0]) ** 2 + _axis_gap(x1, c1, n1, box[1]) ** 2
+            + _axis_gap(x2, c2, n2, box[2]) ** 2)
+
+
+@physics
+def _axis_gap(y, c, n, length):
+    """Distance along one axis from y to the cell c of n (0 inside it)."""
+    w = length / float(n)
+    d = minimum_image(y - (float(c) + 0.5) * w, length)
+    return max(abs(d) - 0.5 * w, 0.0)
+
+
+@physics
+def visited_rank(q, x, i, cell_flat, rank, box, g, cull2):
+    """Rank (start index) of the q-th cell visited around particle i's build cell, or -1
+    where the whole cell lies beyond the cull radius (squared: cull2) of x_i."""
+    cq = visited_cell(q, cell_flat[i], g)
+    if cell_gap2(x[i, 0], x[i, 1], x[i, 2], cq, box, g) >= cull2:
+        return -1
+    return rank[cq]
 
 
 @physics
@@ -244,8 +279,8 @@ def _k_upkeep_partials(x, x_built, H, box, partial):
 
 
 # -- kernels: passes -----------------------------------------------------------------------------
-def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_cap, prm,
-               owned):
+def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, cull2, h_cap,
+               prm, owned):
     x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
     if i >= x.shape[0] or owned[i] == 0:
@@ -258,12 +293,15 @@ def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_c
     nv = visit_total(g)
     for it in range(prm.h_max_iter):
         acc = density_init(prm.kid, h)
+        hinv = 1.0 / h
         for q in range(nv):
-            c = rank[visited_cell(q, cell_flat[i], g)]
+            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+            if c < 0:
+                continue
             for j in range(start[c], start[c + 1]):
                 if j != i:
                     _, _, _, r2 = separation(x, i, j, box)
-                    acc = density_pair(acc, prm.kid, r2, h)
+                    acc = density_pair(acc, prm.kid, r2, h, hinv)
         h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb, prm.h_tol,
                                            ngb_factor[i])
         if status != H_ITERATE:
@@ -274,31 +312,37 @@ def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, h_c
         cuda.atomic.add(bad, 0, 1)
 
 
-def _k_count_pairs(x, H, cell_flat, rank, start, box, g, total, owned):
-    """Ordered pairs with r_ij < max(H_i, H_j) (a benchmark figure)."""
+def _k_count_pairs(x, H, cell_flat, rank, start, box, g, cull2, total, owned):
+    """Ordered pairs with r_ij < max(H_i, H_j) (total[0]) and candidates looked at by the
+    walk (total[1]): benchmark figures."""
     x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
     if i >= x.shape[0] or owned[i] == 0:
         return
     cnt = 0
+    seen = 0
     for q in range(visit_total(g)):
-        c = rank[visited_cell(q, cell_flat[i], g)]
+        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+        if c < 0:
+            continue
         for j in range(start[c], start[c + 1]):
             if j != i:
+                seen += 1
                 _, _, _, r2 = separation(x, i, j, box)
                 if interacts(r2, H[i], H[j]):
                     cnt += 1
     cuda.atomic.add(total, 0, cnt)
+    cuda.atomic.add(total, 1, seen)
 
 
-def _k_volumes(m, n, rho, vol):
+def _k_volumes(m, n, H, rho, vol, h_inv):
     i = cuda.grid(1)
     if i < m.shape[0]:
-        rho[i], vol[i] = particle_volume(m[i], n[i])
+        rho[i], vol[i], h_inv[i] = particle_volume(m[i], n[i], H[i])
 
 
-def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, grho, gp, J,
-                 fce, ngb_factor, owned):
+def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, cull2, prm, B, kappa, grho,
+                 gp, J, fce, ngb_factor, owned):
     x = raw(x); v = raw(v); rho = raw(rho); cell_flat = raw(cell_flat); rank = raw(rank)
     start = raw(start); B = raw(B); kappa = raw(kappa); grho = raw(grho); gp = raw(gp)
     J = raw(J); fce = raw(fce); ngb_factor = raw(ngb_factor)
@@ -306,15 +350,18 @@ def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, prm, B, kappa, gr
     if i >= x.shape[0] or owned[i] == 0:
         return
     hi = H[i]
+    hinv = 1.0 / hi
     fi = gradient_fields(rho, v, i)
     acc = gradient_init()
     nv = visit_total(g)
     for q in range(nv):
-        c = rank[visited_cell(q, cell_flat[i], g)]
+        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+        if c < 0:
+            continue
         for j in range(start[c], start[c + 1]):
             if j != i:
                 dx, dy, dz, r2 = separation(x, i, j, box)
-                acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, H[j], fi,
+                acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, hinv, H[j], fi,
                                     gradient_fields(rho, v, j))
     out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p, prm.rho_ref,
                           prm.p_ref, prm.c_s, prm.gamma)
@@ -340,17 +387,16 @@ def _k_eddy_viscosity_check(eta_sfs, bad_index, owned):
             cuda.atomic.min(bad_index, 0, i)
 
 
-def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
-              start, box, g, prm, force, vsig, mdot, acc, closure, owned):
-    x = raw(x); vol = raw(vol); H = raw(H); rho = raw(rho); v = raw(v); B = raw(B)
+def _k_forces(x, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
+              start, box, g, cull2, prm, force, vsig, mdot, acc, closure, owned):
+    x = raw(x); vol = raw(vol); H = raw(H); h_inv = raw(h_inv); rho = raw(rho); v = raw(v)
+    B = raw(B)
     grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
     fce = raw(fce)
     cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     i = cuda.grid(1)
     if i >= x.shape[0] or owned[i] == 0:
         return
-    Si = face_state(i, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                    prm.p_ref, prm.c_s, prm.gamma)
     idi = ids[i]
     hi = H[i]
     fm = 0.0
@@ -361,24 +407,29 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
     ay = 0.0
     az = 0.0
     aa = 0.0
-    vs = 2.0 * Si[0][9]
+    vs = 2.0 * sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
     nv = visit_total(g)
     for q in range(nv):
-        c = rank[visited_cell(q, cell_flat[i], g)]
+        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+        if c < 0:
+            continue
         for j in range(start[c], start[c + 1]):
             if j == i:
                 continue
             dx, dy, dz, r2 = separation(x, i, j, box)
             if not interacts(r2, hi, H[j]):
                 continue
-            Sj = face_state(j, vol, H, rho, v, m, fce, B, grho, gp, J, eta_sfs, prm.rho_ref,
-                            prm.p_ref, prm.c_s, prm.gamma)
-            # operands in id order, one call site (one inlined copy of the flux)
+            # operands in id order, one call site (one inlined copy of the flux); the two
+            # states are loaded per pair by index (L1 hits for i), not kept in registers
             if idi < ids[j]:
-                Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
+                a, b, ex, ey, ez, sgn = i, j, dx, dy, dz, 1.0
             else:
-                Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
-            Fm, Fx, Fy, Fz, w, Ax, Ay, Az = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
+                a, b, ex, ey, ez, sgn = j, i, -dx, -dy, -dz, -1.0
+            Sa = face_state(a, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                            prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
+            Sb = face_state(b, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                            prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
+            Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
             fm += sgn * Fm
             fx += sgn * Fx
             fy += sgn * Fy
@@ -386,7 +437,7 @@ def _k_forces(x, ids, H, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat
             ax += sgn * Ax
             ay += sgn * Ay
             az += sgn * Az
-            aa += math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+            aa += A
             vs = max(vs, w)
     store_forces(i, fm, fx, fy, fz, vs, (ax, ay, az), aa, m, raw(force), raw(mdot), raw(vsig),
                  raw(acc), raw(closure))
@@ -480,15 +531,15 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
 
 
 # -- declared argument types ------------------------------------------------------------------
-def _prm_type():
+def _prm_type(real=np.float64):
     from ..scheme import SchemeParams
     sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
                           s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0,
                           p_ref=1.0, c_s=1.0, eta=1.0,
                           visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
                           filter_width=1.0, sfs_constant=1.0, upwind_scale=1.0, upwind_switch=0,
-                          upwind_threshold=1.0, p_offset=0.0, gamma=1.0, dt=1.0)
-    return numba.typeof(sample)
+                          upwind_threshold=1.0, p_offset=0.0, gamma=1.0, dt_inv=1.0)
+    return numba.typeof(real_params(sample, np.dtype(real).type))
 
 
 def kind_types(real):
@@ -499,8 +550,8 @@ def kind_types(real):
         "r1": types.Array(r, 1, "C"), "r2": types.Array(r, 2, "C"),
         "d2": types.Array(types.float64, 2, "C"),
         "i1": types.Array(types.int32, 1, "C"), "l1": types.Array(types.int64, 1, "C"),
-        "box": types.UniTuple(types.float64, 3), "grid": types.UniTuple(types.int64, 4),
-        "f": types.float64, "n": types.int64, "prm": _prm_type(),
+        "box": types.UniTuple(r, 3), "grid": types.UniTuple(types.int64, 4),
+        "f": r, "n": types.int64, "prm": _prm_type(real),
     }
 
 
@@ -520,15 +571,16 @@ KERNELS = {
     "copy2_r": (_k_copy2, ("r2", "r2")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
     "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid",
-                             "f", "prm", "i1")),
-    "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "l1",
+                             "f", "f", "prm", "i1")),
+    "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "f", "l1",
                                      "i1")),
-    "volumes": (_k_volumes, ("r1", "r1", "r1", "r1")),
+    "volumes": (_k_volumes, ("r1", "r1", "r1", "r1", "r1", "r1")),
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
-                                 "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1", "i1")),
+                                 "f", "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1", "i1")),
     "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1", "i1")),
-    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
-                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "prm", "r2", "r1",
+    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
+                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
+                           "r1",
                            "r1", "r2", "r1", "i1")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
@@ -548,18 +600,29 @@ def signature(kinds, real):
     return tuple(t[k] for k in kinds)
 
 
-def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=()):
-    """PTX of every kernel for particle data of type ``real`` (no GPU needed; nested
-    device functions ask numba-cuda for the current device, see tests/test_cuda.py).
-    Returns {name: ptx}."""
+def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None):
+    """PTX of every kernel (or of those in ``names``) for particle data of type ``real``
+    (no GPU needed; nested device functions ask numba-cuda for the current device, see
+    tests/test_cuda.py).  Returns {name: ptx}."""
     out = {}
     for name, (fn, kinds) in KERNELS.items():
-        out[name], _ = cuda.compile_ptx(fn, signature(kinds, real), cc=cc)
+        if names and name not in names:
+            continue
+        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real),
+                                        cc=cc)
     for model in sfs_functions:
-        fn = _make_eddy_viscosity_kernel(model)
+        fn = kernel_source(_make_eddy_viscosity_kernel(model), real)
         out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
             fn, signature(EDDY_VISCOSITY_KINDS, real), cc=cc)
     return out
+
+
+def kernel_source(fn, real):
+    """The kernel function for particle data of type ``real``: as written for float64; for
+    float32 recompiled with float32 constants and the physics functions' float32 variants
+    (jit.real_source_variant), so that a float32 build computes in float32."""
+    t = numba.from_dtype(np.dtype(real))
+    return fn if t == types.float64 else real_source_variant(fn, t)
 
 
 def _same_type(actual, declared):
@@ -580,6 +643,9 @@ class CUDABackend(Backend):
 
     def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0):
         super().__init__(params, box, n, dtype, skin, sfs_function)
+        # kernel arguments in the run's precision (kind_types): box, the record, scalars
+        self.box = tuple(self._real(b) for b in self.box_array)
+        self.kernel_params = real_params(params, self._real)
         if not SIMULATOR and not cuda.is_available():
             raise RuntimeError("run.backend = 'cuda' needs an NVIDIA GPU with a working "
                                "driver (or NUMBA_ENABLE_CUDASIM=1 for the simulator)")
@@ -617,6 +683,10 @@ class CUDABackend(Backend):
         self.x_built = cuda.device_array((n, 3), self.dtype)
         self._spare = {}            # one re-sort buffer per (shape, dtype)
 
+    def _real(self, value):
+        """A scalar kernel argument in the run's precision."""
+        return np.dtype(self.dtype).type(value)
+
     # -- launching --------------------------------------------------------------------------
     def _kernel(self, name):
         """The compiled kernel and its declared signature; compiled once per process for
@@ -629,6 +699,7 @@ class CUDABackend(Backend):
                 fn, kinds = _make_eddy_viscosity_kernel(model), EDDY_VISCOSITY_KINDS
             else:
                 fn, kinds = KERNELS[name]
+            fn = kernel_source(fn, self.dtype)
             sig = signature(kinds, self.dtype)
             if SIMULATOR:
                 kernel = cuda.jit(fn)
@@ -713,7 +784,7 @@ class CUDABackend(Backend):
         if 2.0 * R >= self.box_array.min():
             raise NeighbourRadiusError(R, self.box_array.min())
         t0 = time.perf_counter()
-        ncell, reach = nb.cell_layout(self.box_array, R)
+        ncell, reach = nb.cell_layout(self.box_array, R, split=CELL_SPLIT)
         key = tuple(int(c) for c in ncell)
         if key != self._rank_key:
             self._rank = cuda.to_device(nb.morton_cell_rank(ncell).astype(np.int32))
@@ -777,7 +848,13 @@ class CUDABackend(Backend):
 
     # -- passes ----------------------------------------------------------------------------------
     def _walk(self):
-        return self.cell_flat, self._rank, self.start, self.box, self.grid
+        """The cell walk's arguments: cells, ranks, starts, box, grid and the squared cull
+        radius R - d_max (a particle of a cell moved at most d_max since the build, and no
+        pair interacts beyond h_cap = R - 2 d_max, so a cell farther than that from x_i holds
+        no neighbour of i)."""
+        cull = 0.5 * (self.R + self.h_cap)
+        return (self.cell_flat, self._rank, self.start, self.box, self.grid,
+                self._real(cull * cull))
 
     def solve_density(self):
         for _ in range(8):
@@ -785,8 +862,8 @@ class CUDABackend(Backend):
             self._refresh("density")
             self._flag.copy_to_device(np.zeros(1, np.int64))
             self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
-                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self.h_cap,
-                        self.params, self.owned)
+                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self._real(self.h_cap),
+                        self.kernel_params, self.owned)
             bad = self._max(int(self._flag.copy_to_host()[0]))
             self._stale("density")
             if bad == 0:
@@ -797,21 +874,22 @@ class CUDABackend(Backend):
 
     def volumes(self, mass):
         f = self.f
-        self._launch("volumes", self.n, f[mass], f["n"], f["rho"], f["vol"])
+        self._launch("volumes", self.n, f[mass], f["n"], f["H"], f["rho"], f["vol"], f["h_inv"])
         self._stale("volumes", mass=mass)
 
     def gradients(self, velocity):
         self._refresh("gradients", velocity=velocity)
         f = self.f
         self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
-                    f[velocity], *self._walk(), self.params, f["B"], f["kappa"], f["grad_rho"],
+                    f[velocity], *self._walk(), self.kernel_params, f["B"], f["kappa"],
+                    f["grad_rho"],
                     f["grad_p"], f["J"], f["fce"], f["ngb_factor"], self.owned)
         self._stale("gradients", velocity=velocity)
 
     def eddy_viscosity(self):
         f = self.f
         self._timed("sfs", self._launch, "eddy_viscosity", self.n, f["J"], f["rho"], f["H"],
-                    self.params, f["eta_sfs"])
+                    self.kernel_params, f["eta_sfs"])
         self._stale("eddy_viscosity")
 
     def eddy_viscosity_problem(self):
@@ -831,33 +909,33 @@ class CUDABackend(Backend):
         self._refresh("forces", velocity=velocity, mass=mass)
         f = self.f
         self._timed("forces", self._launch, "forces", self.n, f["x"], f["ids"], f["H"],
-                    f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
+                    f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
                     f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
-                    self.params._replace(dt=float(dt)), f["force"],
+                    real_params(with_step(self.params, float(dt)), self._real), f["force"],
                     f["vsig"], f["mdot"], f["acc"], f["closure"], self.owned)
         self._stale("forces", velocity=velocity, mass=mass)
 
     # -- integrator (ghost copies are advanced too, harmlessly: refreshed before read) -------
     def kick(self, h, out="v"):
         f = self.f
-        self._launch("kick", self.n, f["v"], f["acc"], float(h), f[out])
+        self._launch("kick", self.n, f["v"], f["acc"], self._real(h), f[out])
         self._stale(None, names=(out,))
 
     def drift(self, dt):
         f = self.f
-        self._launch("drift", self.n, f["x"], f["v"], float(dt), self.box)
+        self._launch("drift", self.n, f["x"], f["v"], self._real(dt), self.box)
         self._stale(None, names=("x",))
 
     def eulerian_predict(self, dt):
         f = self.f
         self._launch("eulerian_predict", self.n, f["m"], f["v"], f["force"], f["mdot"],
-                     float(dt), f["m_pred"], f["v_pred"], f["m_half"], f["P_half"])
+                     self._real(dt), f["m_pred"], f["v_pred"], f["m_half"], f["P_half"])
         self._stale(None, names=("m_pred", "v_pred", "m_half", "P_half"))
 
     def eulerian_correct(self, dt):
         f = self.f
         self._launch("eulerian_correct", self.n, f["m_half"], f["P_half"], f["force"],
-                     f["mdot"], float(dt), f["m"], f["v"], f["acc"])
+                     f["mdot"], self._real(dt), f["m"], f["v"], f["acc"])
         self._stale(None, names=("m", "v", "acc"))
 
     def summary(self):
@@ -867,14 +945,21 @@ class CUDABackend(Backend):
         f = self.f
         self._launch("summary", self.n, f["m"], f["x"], f["v"], f["acc"], f["H"], f["rho"],
                      f["vol"], f["kappa"], f["J"], f["eta_sfs"], f["vsig"], f["closure"],
-                     self.params,
+                     self.kernel_params,
                      self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
         return (self._sums.copy_to_host(), self._mins.copy_to_host(),
                 self._maxs.copy_to_host())
 
     def interacting_pairs(self):
         """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""
-        self._flag.copy_to_device(np.zeros(1, np.int64))
-        self._launch("count_pairs", self.n, self.f["x"], self.f["H"], *self._walk(), self._flag,
+        return self._pair_counts()[0]
+
+    def candidate_pairs(self):
+        """Ordered pairs (i, j) the cell walk looks at (distance computed)."""
+        return self._pair_counts()[1]
+
+    def _pair_counts(self):
+        counts = cuda.to_device(np.zeros(2, np.int64))
+        self._launch("count_pairs", self.n, self.f["x"], self.f["H"], *self._walk(), counts,
                      self.owned)
-        return int(self._flag.copy_to_host()[0])
+        return tuple(int(c) for c in counts.copy_to_host())

@@ -227,6 +227,9 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
     def interacting_pairs(self):
         return int(self.comm.sum(super().interacting_pairs()))
 
+    def candidate_pairs(self):
+        return int(self.comm.sum(super().candidate_pairs()))
+
     def _sort(self, hmax):
         """Nothing: particles are sorted when they have migrated (in :meth:`_build`)."""
 

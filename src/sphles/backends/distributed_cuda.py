@@ -63,6 +63,9 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
     def interacting_pairs(self):
         return int(self.comm.sum(super().interacting_pairs()))
 
+    def candidate_pairs(self):
+        return int(self.comm.sum(super().candidate_pairs()))
+
     # -- decomposition -----------------------------------------------------------------------
     def _build(self, R, carry=None):
         """Migrate, receive ghosts, upload and sort on the device for search radius R (the

@@ -14,6 +14,8 @@ index, compiled with ``jit.physics`` for the CPU and, through numba-cuda, as dev
 """
 import math
 
+import numpy as np
+
 from ..jit import physics
 from ..kernels import kernel_w_dh, kernel_w_dh_inv, kernel_w_inv
 from .eos import barotropic_internal_energy, barotropic_pressure, sound_speed
@@ -370,6 +372,10 @@ def store_row1_row3(i, pair, a1, a3):
 
 
 # -- the per-step summary: series.csv columns and the state checks ---------------------------
+#: An explicit cast to float64 (a float literal would be of the run's type in a float32 build,
+#: see jit.real_variant).
+f64 = np.float64
+
 @physics
 def vorticity_squared(J):
     """|curl v|^2 from J (J[3a+b] = dv_a/dx_b)."""
@@ -408,13 +414,13 @@ def summary_terms(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, dt, closure, rho_r
             and math.isfinite(H)):
         bad = 1.0
     v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    # float64 throughout (float() promotes float32: the reductions accumulate over N
+    # float64 throughout (f64 promotes float32: the reductions accumulate over N
     # particles, and u(rho) cancels to O(rho - rho_ref)), so that the three tuples are
     # homogeneous in any precision.
-    sums = (float(m), float(m * v2), float(m * v[0]), float(m * v[1]), float(m * v[2]),
-            float(vol * vorticity_squared(J)),
-            float(vol * eta_sfs * deviatoric_strain_squared(J)), float(bad),
-            float(m) * barotropic_internal_energy(float(rho), float(rho_ref), float(p_ref),
-                                                  float(c_s), float(gamma)), float(vol))
-    return (sums, (float(rho), float(H), float(dt)),
-            (float(rho), float(math.sqrt(v2)), float(kappa), float(H), float(closure)))
+    sums = (f64(m), f64(m * v2), f64(m * v[0]), f64(m * v[1]), f64(m * v[2]),
+            f64(vol * vorticity_squared(J)),
+            f64(vol * eta_sfs * deviatoric_strain_squared(J)), f64(bad),
+            f64(m) * barotropic_internal_energy(f64(rho), f64(rho_ref), f64(p_ref),
+                                                  f64(c_s), f64(gamma)), f64(vol))
+    return (sums, (f64(rho), f64(H), f64(dt)),
+            (f64(rho), f64(math.sqrt(v2)), f64(kappa), f64(H), f64(closure)))

@@ -1,0 +1,88 @@
+"""Every CUDA kernel through NVVM and ptxas for sm_90 (no GPU needed): registers within the
+committed budget, no spills in either precision, and a float32 build whose pair kernels
+compute in float32 (benchmarks/kernel_resources.py; docs/performance.md, "GPU kernels")."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Registers per thread (float64, float32) a kernel may use on sm_90.  Measured with
+#: numba-cuda 0.30 / NVVM of CUDA 12.9; budgets are the measured counts rounded up to a
+#: multiple of 8 (forces float32: 128, the limit for 4 blocks of 128 threads per SM).  A
+#: kernel that needs more is a decision to state in docs/performance.md, not a surprise.
+KERNEL_BUDGET = {
+    "forces": (240, 128),
+    "gradients": (144, 88),
+    "summary": (128, 104),
+    "density": (96, 64),
+    "count_pairs": (72, 56),
+    "upkeep_partials": (48, 40),
+    "eulerian_predict": (48, 32),
+    "eulerian_correct": (48, 32),
+    "eddy_viscosity[sigma_viscosity]": (40, 32),
+    "eddy_viscosity[wale_viscosity]": (64, 32),
+    "eddy_viscosity[vreman_viscosity]": (48, 32),
+}
+#: Budget of every kernel not listed (grid build, gathers, kicks).
+DEFAULT_BUDGET = (40, 40)
+#: Kernels that walk neighbours: their float32 build must compute in float32.
+PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs")
+#: Largest share of float64 arithmetic in a float32 pair kernel.
+MAX_F64_SHARE = 0.02
+
+
+def _have_ptxas():
+    try:
+        import nvidia.cuda_nvcc  # noqa: F401
+        return True
+    except ImportError:
+        import shutil
+        return shutil.which("ptxas") is not None
+
+
+@pytest.fixture(scope="module")
+def resources(tmp_path_factory):
+    pytest.importorskip("numba.cuda")
+    if not _have_ptxas():
+        pytest.skip("no ptxas (pip install -e '.[cuda]')")
+    out = tmp_path_factory.mktemp("ptx") / "rows.json"
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="0")
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "kernel_resources.py"),
+                        "--json", str(out), "--all-models"], env=env, capture_output=True,
+                       text=True, timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    print(r.stdout)
+    return json.loads(out.read_text())
+
+
+def test_every_kernel_compiles_in_both_precisions(resources):
+    from sphles.backends.cuda import KERNELS
+    names = {(row["kernel"], row["precision"]) for row in resources}
+    for k in list(KERNELS) + [f"eddy_viscosity[{m}_viscosity]"
+                              for m in ("sigma", "smagorinsky", "wale", "vreman")]:
+        assert (k, "float64") in names and (k, "float32") in names, k
+
+
+def test_no_kernel_spills_and_each_fits_its_register_budget(resources):
+    over = []
+    for row in resources:
+        budget = KERNEL_BUDGET.get(row["kernel"], DEFAULT_BUDGET)[row["precision"] == "float32"]
+        if row["spill_stores"] or row["spill_loads"]:
+            over.append(f"{row['kernel']} {row['precision']}: spills {row['spill_stores']} + "
+                        f"{row['spill_loads']} B")
+        if row["registers"] > budget:
+            over.append(f"{row['kernel']} {row['precision']}: {row['registers']} registers, "
+                        f"budget {budget}")
+    assert not over, "; ".join(over)
+
+
+def test_float32_pair_kernels_compute_in_float32(resources):
+    for row in resources:
+        if row["precision"] == "float32" and row["kernel"] in PAIR_KERNELS:
+            total = row["f64_ops"] + row["f32_ops"]
+            assert total > 0 and row["f64_ops"] <= MAX_F64_SHARE * total, row

@@ -1,11 +1,19 @@
 """CPU speed of two revisions of sphles measured in one run (the machines are noisy, so
 only ratios measured side by side mean anything).
 
-    python benchmarks/compare_revisions.py BASE_REV [--n 32] [--rounds 3]
+    python benchmarks/compare_revisions.py BASE_REV [--n 32] [--rounds 3] [--in-process]
 
 Checks BASE_REV out into a temporary git worktree, then alternates ``sphles bench --json``
 of the base and of this working tree (ABAB...), each in its own process with its own numba
 cache, and prints the medians of seconds per step and their ratio.
+
+``--in-process`` imports the base revision as a second package (``sphles_base``: the
+package uses relative imports only) into the same process as this tree, builds the same
+Taylor-Green case with both and alternates single steps (base, head, head, base, ...):
+the per-step and per-pass ratios then see the same machine state, which matters on shared
+2-vCPU machines whose speed drifts by up to 1.6x between processes.  Both run their own
+default configuration, as ``sphles bench`` does (the Taylor-Green case of ``--n``).  Printed: medians of
+the paired per-step ratios head/base and of each pass's.
 """
 import argparse
 import json
@@ -30,13 +38,72 @@ def bench(src, n, steps, out):
     return case["seconds_per_step"], case["seconds_per_pass"]
 
 
+def in_process(base_src, n, rounds, steps, threads):
+    """Alternate single steps of the base revision (imported as ``sphles_base``) and of this
+    tree in one process; returns {name: [per-step seconds]} and per-pass lists."""
+    import importlib
+    import shutil
+    import tempfile
+    import time
+    with tempfile.TemporaryDirectory() as tmp:
+        shutil.copytree(base_src / "sphles", Path(tmp) / "sphles_base")
+        sys.path.insert(0, tmp)
+        sys.path.insert(1, str(ROOT / "src"))
+        sims = {}
+        for name in ("sphles_base", "sphles"):
+            cfgm = importlib.import_module(name + ".config")
+            integ = importlib.import_module(name + ".integrate")
+            # each revision's own defaults, as `sphles bench` (the subprocess mode) runs
+            cfg = cfgm.load_config(None, [f"case.n={n}", f"run.threads={threads}"])
+            sims[name] = integ.Simulation(cfg)
+            sims[name].step()                       # compile and warm up
+        steps_t = {k: [] for k in sims}
+        passes = {k: [] for k in sims}
+        order = ("sphles_base", "sphles")
+        for r in range(rounds * steps):
+            for k in (order if r % 2 == 0 else order[::-1]):
+                s = sims[k]
+                s.timings.clear()
+                t0 = time.perf_counter()
+                s.step()
+                steps_t[k].append(time.perf_counter() - t0)
+                passes[k].append(dict(s.timings))
+    return steps_t, passes
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("base")
     p.add_argument("--n", type=int, default=32)
     p.add_argument("--steps", type=int, default=5)
     p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--threads", type=int, default=0, help="threads (in-process; 0: all)")
+    p.add_argument("--in-process", action="store_true",
+                   help="both revisions in one process, single steps alternated")
     a = p.parse_args()
+    if a.in_process:
+        with tempfile.TemporaryDirectory() as tmp:
+            wt = Path(tmp) / "base"
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(wt),
+                            a.base], check=True, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+            try:
+                st, ps = in_process(wt / "src", a.n, a.rounds, a.steps, a.threads)
+            finally:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                str(wt)], check=False)
+        b, h = st["sphles_base"], st["sphles"]
+        ratio = statistics.median(y / x for x, y in zip(b, h))
+        print(f"{a.n}^3, {len(b)} steps each, alternated in one process: base {a.base} "
+              f"median {statistics.median(b):.4f} s/step, head {statistics.median(h):.4f}; "
+              f"head/base = {ratio:.3f} (median of paired ratios)")
+        for k in sorted({k for d in ps["sphles"] for k in d}):
+            pr = [y.get(k, 0.0) / x[k] for x, y in zip(ps["sphles_base"], ps["sphles"])
+                  if x.get(k)]
+            if pr:
+                print(f"  {k:18s} head/base = {statistics.median(pr):.3f}  (base median "
+                      f"{statistics.median(x.get(k, 0.0) for x in ps['sphles_base']):.4f} s)")
+        return
     with tempfile.TemporaryDirectory() as tmp:
         wt = Path(tmp) / "base"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(wt), a.base],

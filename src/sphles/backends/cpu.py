@@ -138,15 +138,15 @@ def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp,
                     continue
                 Sj = face_state(j, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
                                 prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
-                # operands in id order (a ghost of lower id: its order, i's side negated);
-                # one call site, so the flux is inlined once
+                # operands in id order: i's, but for a ghost of lower id (its order, i's
+                # side negated); two call sites, so no select between the two states
                 if ids[j] < idi:
-                    Sa, Sb, ex, ey, ez, sgn = Sj, Si, -dx, -dy, -dz, -1.0
+                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(-dx, -dy, -dz, r2, Sj, Si,
+                                                                  prm)
+                    Fm, Fx, Fy, Fz = -Fm, -Fx, -Fy, -Fz
+                    Ax, Ay, Az = -Ax, -Ay, -Az
                 else:
-                    Sa, Sb, ex, ey, ez, sgn = Si, Sj, dx, dy, dz, 1.0
-                Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
-                Fm, Fx, Fy, Fz = sgn * Fm, sgn * Fx, sgn * Fy, sgn * Fz
-                Ax, Ay, Az = sgn * Ax, sgn * Ay, sgn * Az
+                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(dx, dy, dz, r2, Si, Sj, prm)
                 fx += Fx
                 fy += Fy
                 fz += Fz
@@ -510,6 +510,10 @@ class CPUBackend(Backend):
                      o("J"), o("eta_sfs"), o("vsig"), o("closure"), self.params, sums, mins,
                      maxs)
         return sums, mins, maxs
+
+    def candidate_pairs(self):
+        """Ordered pairs the pair loops look at: the list's entries."""
+        return int(self.neighbours.entries)
 
     def interacting_pairs(self):
         nl = self.neighbours

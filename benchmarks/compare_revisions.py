@@ -12,7 +12,8 @@ package uses relative imports only) into the same process as this tree, builds t
 Taylor-Green case with both and alternates single steps (base, head, head, base, ...):
 the per-step and per-pass ratios then see the same machine state, which matters on shared
 2-vCPU machines whose speed drifts by up to 1.6x between processes.  Both run their own
-default configuration, as ``sphles bench`` does (the Taylor-Green case of ``--n``).  Printed: medians of
+default configuration, as ``sphles bench`` does (the Taylor-Green case of ``--n``).
+Printed: medians of
 the paired per-step ratios head/base and of each pass's.
 """
 import argparse

@@ -55,8 +55,8 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     Lagrangian frame (MFM): the face moves with the contact, dm = 0, F = -p* A (+ viscous).
     Eulerian frame: fixed particles, the lab-frame flux (mass and momentum, advective part
     included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt_inv is 1/dt of the step
-    the rates are for (0 before the first step; used by the GIZMO-type viscous limiter only); p_cap_factor scales the bound
-    on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
+    the rates are for (0 before the first step; used by the GIZMO-type viscous limiter
+    only); p_cap_factor scales the bound on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
     velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`)
     and the whole velocity jump of the Eulerian one (:func:`_scaled_lab_jump`), as a floor
     under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).

@@ -266,7 +266,8 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
     rinv = 1.0 / r
-    Fm, Fx, Fy, Fz, Ax, Ay, Az, Aabs = pair_flux(dx, dy, dz, r, rinv, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
+    Fm, Fx, Fy, Fz, Ax, Ay, Az, Aabs = pair_flux(
+                               dx, dy, dz, r, rinv, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
                                Pb, Bb, grb, gpb, Jb, eb, prm.eta, prm.visc_mode,
                                prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
                                prm.dt_inv, prm.p_cap_factor, prm.upwind_scale,

@@ -72,6 +72,11 @@ def test_every_pass_matches_cpu_at_the_first_evaluation():
     assert gpu.dt == pytest.approx(cpu.dt, rel=TOL)
     for k, v in cpu.summary.items():
         assert gpu.summary[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
+    # the culled cell walk finds every interacting pair the CPU's list holds
+    pairs = cpu.backend.interacting_pairs()
+    assert gpu.backend.interacting_pairs() == pairs
+    assert gpu.backend.candidate_pairs() >= pairs
+    assert cpu.backend.candidate_pairs() >= pairs
 
 
 @pytest.mark.parametrize("variant", [(), ("fluid.gamma=4",)])    # the linear EOS; Tait

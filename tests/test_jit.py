@@ -24,22 +24,21 @@ def test_float32_variant_computes_in_float32():
         assert float(f32(w32)) == w32 and float(f32(dw32)) == dw32    # float32 values
         assert abs(w32 - w64) <= 4e-7 * abs(w64) + 1e-30
         assert abs(dw32 - dw64) <= 4e-7 * abs(dw64) + 1e-30
-    assert _return_type(k32, 2) == numba.types.UniTuple(numba.float32, 2)
+    assert _return_type(k32, (WENDLAND_C4, f32(0.5), f32(2.0))) == numba.types.UniTuple(
+        numba.float32, 2)
     args = (f32(5.2), f32(1.0), f32(0.1), f32(1e-4))
     h32 = real_variant(hll_viscous_weight, numba.float32)
     h32(*args)
-    assert _return_type(h32, 4) == numba.float32
+    assert _return_type(h32, args) == numba.float32
     # the float64 build is untouched: a float32 argument meets float64 literals there
     hll_viscous_weight(*args)
-    assert _return_type(hll_viscous_weight, 4) == numba.float64
+    assert _return_type(hll_viscous_weight, args) == numba.float64
 
 
-def _return_type(dispatcher, n_float32):
-    """Return type of the compiled signature whose last n_float32 arguments are float32."""
-    sigs = [s for s in dispatcher.nopython_signatures
-            if s.args[-n_float32:] == (numba.float32,) * n_float32]
-    assert len(sigs) == 1, dispatcher.nopython_signatures
-    return sigs[0].return_type
+def _return_type(dispatcher, args):
+    """Return type of the dispatcher's compilation for these arguments' types."""
+    key = tuple(numba.typeof(a) for a in args)
+    return dispatcher.overloads[key].signature.return_type
 
 
 def test_float32_summary_keeps_float64_accumulators():
@@ -52,6 +51,6 @@ def test_float32_summary_keeps_float64_accumulators():
     v = real_variant(summary_terms, numba.float32)
     s32, lo32, hi32 = v(*args)
     s64, _, _ = summary_terms(*args)
-    ret = _return_type(v, 4)
+    ret = _return_type(v, args)
     assert all(t.dtype == numba.float64 for t in ret.types), ret
     assert np.allclose(s32, s64, rtol=1e-6, atol=0)

@@ -9,7 +9,6 @@ every backend), so the pair's exchange is one computation and antisymmetric bit 
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numba

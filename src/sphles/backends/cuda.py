@@ -7,7 +7,8 @@
   of its cell), counting sort (atomic histogram, exclusive scan, scatter, then each cell's
   segment sorted by previous index so the order is deterministic), and the particles
   themselves re-sorted into that order.  No neighbour list is stored: every pass walks the
-  5^3 cells (of width >= R/2) around the particle's cell.  As on the CPU, the grid is kept
+  (2 CELL_SPLIT + 1)^3 cells (of width >= R / CELL_SPLIT) around the particle's cell,
+  skipping those wholly beyond the search radius (visited_rank).  As on the CPU, the grid is kept
   while max H + 2 d_max < R (d_max: largest displacement since the build), so it is rebuilt
   only every few steps.
 - Gather form, one thread per particle, no atomics on floating-point data.  Each pair's flux
@@ -578,10 +579,9 @@ KERNELS = {
     "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
                                  "f", "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1", "i1")),
     "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1", "i1")),
-    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2", "r1",
-                           "r1", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
-                           "r1",
-                           "r1", "r2", "r1", "i1")),
+    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2",
+                           "r1", "r1", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
+                           "r1", "r1", "r2", "r1", "i1")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",

@@ -139,6 +139,29 @@ def test_eulerian_frame_step_matches_cpu(variant):
     assert np.array_equal(np.sort(gpu.state.x, axis=0), np.sort(cpu.state.x, axis=0))
 
 
+@pytest.mark.parametrize("variant", [("scheme.shifting=lind", "scheme.density_diffusion=0.1"),
+                                     ("scheme.shifting=closure",),
+                                     ("scheme.shifting=delta_plus",)])
+def test_noise_mitigation_steps_match_cpu_and_conserve(variant):
+    """Shifting (ALE) and density diffusion: the shifting and mitigation kernels and the
+    conservative kicks give the CPU's step; mass and momentum are conserved."""
+    cpu, gpu = _pair(*variant)
+    M0 = float(np.sum(gpu.state.m))
+    for _ in range(2):
+        cpu.step()
+        gpu.step()
+    _assert_close(cpu, gpu)
+    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
+    du_c, du_g = cpu.host("du")[0][ia], gpu.host("du")[0][ib]
+    assert np.max(np.abs(du_c)) > 0
+    assert np.max(np.abs(du_c - du_g)) <= TOL * np.max(np.abs(du_c))
+    assert np.max(np.abs(cpu.state.m[ia] - gpu.state.m[ib])) <= TOL * np.max(cpu.state.m)
+    assert abs(float(np.sum(gpu.state.m)) - M0) < 1e-13 * M0
+    scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
+    p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    assert np.max(np.abs(p1)) < 1e-13 * scale
+
+
 def test_float32_on_both_backends_against_float64():
     cpu32, gpu32 = _pair("run.precision=float32")
     ref = Simulation(load_config(None, BASE + ["run.backend=cpu"]))

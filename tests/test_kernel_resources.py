@@ -21,6 +21,8 @@ KERNEL_BUDGET = {
     "summary": (128, 104),
     "density": (96, 64),
     "count_pairs": (72, 56),
+    "mitigation": (160, 88),
+    "shifting": (80, 56),
     "upkeep_partials": (48, 40),
     "eulerian_predict": (48, 32),
     "eulerian_correct": (48, 32),
@@ -31,7 +33,7 @@ KERNEL_BUDGET = {
 #: Budget of every kernel not listed (grid build, gathers, kicks).
 DEFAULT_BUDGET = (40, 40)
 #: Kernels that walk neighbours: their float32 build must compute in float32.
-PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs")
+PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs", "shifting", "mitigation")
 #: Largest share of float64 arithmetic in a float32 pair kernel.
 MAX_F64_SHARE = 0.02
 

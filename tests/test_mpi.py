@@ -219,7 +219,10 @@ def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
     # to round-off along the thin z axis of a 2-D flow) turns round-off into 1e-7 of the
     # z-force in one step; docs/parallel.md
     ["case.name=taylor_green_2d", "case.n=16", "scheme.viscous_limiter=none"],
-], ids=["eulerian", "sigma", "float32", "2d"])
+    # noise mitigation: the shifting and mitigation passes' halos, mass exchange
+    ["scheme.shifting=closure", "scheme.density_diffusion=0.1"],
+    ["scheme.shifting=delta_plus"],
+], ids=["eulerian", "sigma", "float32", "2d", "shifting_closure_dd", "shifting_delta_plus"])
 def test_options_work_on_two_ranks(tmp_path, option):
     """Options of the serial run give the serial result on 2 ranks (8 steps)."""
     s = steps(tmp_path, 0, 8, SMALL + option)

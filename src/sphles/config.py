@@ -156,6 +156,25 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                 "(p*, as GIZMO) or relative (p* - p_ref: removes the force "
                                 "p_ref sum_j A_ij of faces that do not close; the same in the "
                                 "continuum)", choices=("absolute", "relative")),
+        "shifting": Option(str, "none", "particle shifting (noise mitigation beyond the "
+                           "paper; docs/method.md section 6c): none, lind (Fickian, Lind et al. "
+                           "2012), delta_plus (with the anti-clustering term, Sun et al. 2017) "
+                           "or closure (driven by the one-sided face-closure vector, sphles' "
+                           "own); particles then move with v + du and the faces carry the mass "
+                           "and momentum that the shift moves across them (ALE)",
+                           choices=("none", "lind", "delta_plus", "closure")),
+        "shifting_coefficient": Option(float, -1.0, "A of du = -A H U_ref g (g the law's "
+                                       "concentration gradient); negative: the law's default "
+                                       "(lind 0.5, delta_plus 0.25, closure 0.25: the largest stable on a "
+                                       "jittered lattice, docs/noise_mitigation.md)",
+                                       hi=100.0),
+        "shifting_velocity": Option(float, -1.0, "U_ref of the shifting velocity; negative: "
+                                    "case.velocity", hi=1e6),
+        "density_diffusion": Option(float, 0.0, "delta of the density-diffusion mass exchange "
+                                    "(Molteni & Colagrossi 2009, Antuono et al. 2010 with the "
+                                    "gradient correction: a linear density is not diffused; "
+                                    "0.1 in the literature; 0 = off, the paper)", lo=0.0,
+                                    hi=10.0),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
                                  "when motion or growth of H uses up the margin", lo=0.01,
@@ -327,6 +346,9 @@ def _cross_checks(cfg: Config):
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
     from .sfs import load_plugin, model_names
+    if cfg.scheme.shifting != "none" and cfg.scheme.frame == "eulerian":
+        raise ConfigError(f"scheme.shifting = {cfg.scheme.shifting!r} needs scheme.frame = "
+                          "\"lagrangian\": particles of the Eulerian frame do not move")
     if cfg.sfs.plugin:
         try:
             load_plugin(cfg.sfs.plugin)

@@ -19,8 +19,9 @@ from .cases import make_initial_state, particle_count
 from .config import Config, ConfigError
 from .parallel import threads_per_rank, world
 from .physics.flux import FRAME_EULERIAN
+from .physics.mitigation import SHIFT_NONE
 from .scheme import (CHECKPOINT_FIELDS, fields_with_role, lattice_smoothing_length,
-                     make_params)
+                     make_params, mass_exchange, mitigation_active)
 from .sfs import get_model
 from .state import DTYPES, ParticleState
 
@@ -63,6 +64,11 @@ class Simulation:
         self.params = make_params(cfg, self.sfs_model)
         self.kid = self.params.kid
         self.eulerian = self.params.frame == FRAME_EULERIAN
+        # particles exchange mass (Eulerian frame, shifting, density diffusion): the
+        # integrator kicks m and P = m v (docs/method.md sections 6b, 6c)
+        self.conservative = mass_exchange(self.params)
+        self.shifting = self.params.shift_law != SHIFT_NONE
+        self.mitigation = mitigation_active(self.params)
         sfs_fn = (None if self.sfs_model is None or cfg.sfs.filter_width == 0.0
                   else self.sfs_model.function)
         H = st.H
@@ -224,6 +230,10 @@ class Simulation:
                     f"viscosity {value!r} from SFS model {self.cfg.sfs.model!r} at particle "
                     f"id {pid}")
         be.forces(velocity, mass, dt)
+        if self.shifting:
+            be.shifting()
+        if self.mitigation:
+            be.mitigation(velocity, mass)
         self._invalidate()
 
     def _summarise(self):
@@ -247,6 +257,15 @@ class Simulation:
             be.eulerian_predict(dt)
             self.evaluate("v_pred", "m_pred", dt)
             be.eulerian_correct(dt)
+        elif self.conservative:
+            # Lagrangian (ALE with shifting) with mass exchange: kick-drift-kick on m and
+            # P = m v, the particles drifting with v + du after the first half kick
+            be.conservative_kick(half)
+            be.ale_drift(dt)
+            self._neighbours()
+            be.conservative_kick(half, out=("m_pred", "v_pred"))
+            self.evaluate("v_pred", "m_pred", dt)
+            be.conservative_kick(half)
         else:
             be.kick(half)
             be.drift(dt)

@@ -28,8 +28,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import kernel_id
-from .physics.flux import FRAME_IDS, RIEMANN_IDS
+from .physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
+from .physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE
 from .physics.riemann import UPWIND_SWITCHES
 from .physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 
@@ -60,6 +61,9 @@ FIELDS = (
     Field("acc", 3, "carried", snapshot="Acceleration", doc="dv/dt of the last evaluation"),
     Field("force", 3, "carried", doc="M dv/dt: sum_j of the pair momentum fluxes"),
     Field("mdot", 1, "carried", doc="dm/dt (Eulerian frame; zero in the Lagrangian frame)"),
+    Field("du", 3, "carried", initial=0.0,
+          doc="shifting velocity of the last evaluation: the particle drifts with v + du "
+              "(zero without scheme.shifting)"),
     Field("ngb_factor", 1, "carried", initial=1.0,
           doc="factor on N_ngb of the next H solve (1 to 2; more neighbours where E is "
               "ill-conditioned or the faces leak)"),
@@ -80,6 +84,7 @@ FIELDS = (
     Field("vsig", 1, "derived", doc="largest pair signal velocity"),
     Field("closure", 1, "derived",
           doc="face closure error |sum_j A_ij| / sum_j |A_ij| of the force pass"),
+    Field("face_sum", 3, "derived", doc="face-closure vector sum_j A_ij of the force pass"),
     Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation"),
     Field("m_pred", 1, "scratch", doc="predicted mass (Eulerian frame)"),
     Field("m_half", 1, "scratch", doc="mass after the first half kick (Eulerian frame)"),
@@ -116,6 +121,8 @@ class Pass:
 
 _FORCE_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
                 "eta_sfs", "mass", "fce")
+_MITIGATION_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho",
+                     "du")
 PASSES = (
     Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), neighbour_reads=("x",)),
     Pass("volumes", ("mass", "n", "H"), ("rho", "vol", "h_inv"), pair=False),
@@ -123,8 +130,13 @@ PASSES = (
          ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor"),
          neighbour_reads=("x", "H", "rho", "velocity")),
     Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
-    Pass("forces", _FORCE_READS, ("force", "mdot", "vsig", "acc", "closure"),
+    Pass("forces", _FORCE_READS, ("force", "mdot", "vsig", "acc", "closure", "face_sum"),
          neighbour_reads=_FORCE_READS),
+    # noise mitigation (scheme.shifting, scheme.density_diffusion; physics/mitigation.py)
+    Pass("shifting", ("x", "H", "h_inv", "vol", "face_sum"), ("du",),
+         neighbour_reads=("x", "vol")),
+    Pass("mitigation", _MITIGATION_READS + ("mass", "force", "mdot"), ("force", "mdot", "acc"),
+         neighbour_reads=_MITIGATION_READS),
     Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
 )
 
@@ -158,6 +170,10 @@ class SchemeParams(NamedTuple):
     p_offset: float = 0.0    # subtracted from the flux pressure (flux.pair_flux)
     gamma: float = 1.0       # EOS exponent (physics/eos.py; 1: the paper's linear EOS)
     dt_inv: float = 0.0      # 1/dt of the step the force pass evaluates rates for (0: none)
+    shift_law: int = 0       # mitigation.SHIFT_LAWS (0: no shifting)
+    shift_coefficient: float = 0.0  # A U_ref of du = -A U_ref H g
+    shift_max: float = 0.0   # cap on |du| (U_ref)
+    density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:
@@ -168,6 +184,9 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     constant = cfg.sfs.constant
     if constant < 0 and sfs_model is not None:
         constant = sfs_model.constant
+    law = SHIFT_LAWS[sc.shifting]
+    a = sc.shifting_coefficient if sc.shifting_coefficient >= 0 else SHIFT_COEFFICIENTS[law]
+    u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
     return SchemeParams(
         kid=kernel_id(sc.kernel), n_ngb=n_ngb, h_tol=max(0.05, n_ngb / 640.0), h_max_iter=50,
         alpha_factor=alpha_factor, s_v=s_v, s_p=s_v, psi1=psi1, psi2=psi2,
@@ -181,7 +200,10 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         upwind_switch=UPWIND_SWITCHES[sc.upwind_switch],
         upwind_threshold=float(sc.upwind_threshold),
         p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0,
-        gamma=float(fl.gamma))
+        gamma=float(fl.gamma), shift_law=law,
+        shift_coefficient=float(a * u_ref) if law != SHIFT_NONE else 0.0,
+        shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
+        density_diffusion=float(sc.density_diffusion))
 
 
 def real_params(params, dtype):
@@ -189,6 +211,18 @@ def real_params(params, dtype):
     build, whose kernels must not meet a float64 constant)."""
     return params._replace(**{k: dtype(v) for k, v in params._asdict().items()
                               if isinstance(v, float)})
+
+
+def mass_exchange(params):
+    """Whether particles exchange mass: the Eulerian frame, or a mitigation of
+    physics/mitigation.py (the integrator then kicks m and P = m v)."""
+    return (params.frame == FRAME_EULERIAN or params.shift_law != SHIFT_NONE
+            or params.density_diffusion > 0.0)
+
+
+def mitigation_active(params):
+    """Whether the mitigation pass runs (shifting or density diffusion)."""
+    return params.shift_law != SHIFT_NONE or params.density_diffusion > 0.0
 
 
 def with_step(params, dt):

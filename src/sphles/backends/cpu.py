@@ -20,12 +20,18 @@ from ..jit import loop
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
-                              density_pair, displacement_squared, drift, eulerian_correct,
-                              eulerian_predict, face_state, filter_width,
+                              conservative_kick, density_pair, displacement_squared, drift,
+                              eulerian_correct,
+                              eulerian_predict, face_state, filter_width, force_finish,
                               force_pair, gradient_fields, gradient_finish, gradient_init,
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row6, row9, separation, store_forces,
                               store_gradients, store_row1_row3, summary_terms)
+from ..physics.eos import sound_speed
+from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
+                                  closure_gradient, mitigation_pair, mitigation_state,
+                                  shift_init, shift_pair, shift_reference_weight_inv,
+                                  shift_velocity)
 from ..scheme import FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS, with_step
 from .base import Backend, NeighbourRadiusError
 
@@ -104,7 +110,7 @@ FORCE_COLUMNS = 8
 
 @loop
 def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m,
-               fce, prm, fbuf, vbuf, force, vsig, mdot, acc, closure):
+               fce, prm, fbuf, vbuf, force, vsig, mdot, acc, closure, face_sum):
     """Pass 'forces': F_i, dm_i/dt, v_sig,i and dv_i/dt = F_i / m_i.
 
     Each pair is evaluated once, by the particle of the lower id (so with the operands in id
@@ -189,7 +195,80 @@ def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp,
             aa += fbuf[c, i, 7]
             vm = max(vm, vbuf[c, i])
         store_forces(i, sm, sx, sy, sz, vm, (ax, ay, az), aa, m, force, mdot, vsig, acc,
-                     closure)
+                     closure, face_sum)
+
+
+@loop
+def shifting_loop(x, box, start, end, nbr, H, h_inv, vol, face_sum, prm, du):
+    """Pass 'shifting': the shifting velocity du_i of the law prm.shift_law
+    (physics/mitigation.py): from sum_j A_ij of the force pass (closure) or from a sum over
+    the neighbours within H_i (lind, delta_plus)."""
+    for i in prange(start.shape[0]):
+        if prm.shift_law == SHIFT_CLOSURE:
+            g = closure_gradient(row3(face_sum, i), vol[i])
+        else:
+            hinv = h_inv[i]
+            wref = shift_reference_weight_inv(prm.kid, vol[i], hinv)
+            g = shift_init()
+            for k in range(start[i], end[i]):
+                j = nbr[k]
+                dx, dy, dz, r2 = separation(x, i, j, box)
+                g = shift_pair(g, prm.shift_law, prm.kid, dx, dy, dz, r2, hinv, vol[j], wref)
+        du[i, 0], du[i, 1], du[i, 2] = shift_velocity(g, H[i], prm.shift_coefficient,
+                                                        prm.shift_max)
+
+
+@loop
+def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, du, m, prm,
+                    force, mdot, acc):
+    """Pass 'mitigation': adds the shifting and density-diffusion exchange of mass and
+    momentum (physics/mitigation.py) to F_i and dm_i/dt, then dv_i/dt = F_i / m_i.  Each
+    particle gathers over its neighbours; every pair is evaluated with its operands in id
+    order and i takes its side, so the exchange is antisymmetric bit for bit."""
+    shifting = prm.shift_law != SHIFT_NONE
+    for i in prange(start.shape[0]):
+        Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du)
+        idi = ids[i]
+        fm = fx = fy = fz = 0.0
+        ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
+        for k in range(start[i], end[i]):
+            j = nbr[k]
+            dx, dy, dz, r2 = separation(x, i, j, box)
+            if not interacts(r2, H[i], H[j]):
+                continue
+            Sj = mitigation_state(j, vol, H, h_inv, rho, v, B, grho, du)
+            c = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
+            if ids[j] < idi:
+                dm, px, py, pz = mitigation_pair(-dx, -dy, -dz, r2, prm.kid, Sj, Si, shifting,
+                                                 prm.density_diffusion, c)
+                dm, px, py, pz = -dm, -px, -py, -pz
+            else:
+                dm, px, py, pz = mitigation_pair(dx, dy, dz, r2, prm.kid, Si, Sj, shifting,
+                                                 prm.density_diffusion, c)
+            fm += dm
+            fx += px
+            fy += py
+            fz += pz
+        mdot[i] += fm
+        force[i, 0] += fx
+        force[i, 1] += fy
+        force[i, 2] += fz
+        acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2],
+                                                       m[i])
+
+
+@loop
+def ale_drift_loop(x, v, du, dt, box):
+    for i in prange(x.shape[0]):
+        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
+                                          dt, box)
+
+
+@loop
+def conservative_kick_loop(m, v, F, mdot, h, m_out, v_out):
+    for i in prange(m.shape[0]):
+        store_row1_row3(i, conservative_kick(m[i], row3(v, i), row3(F, i), mdot[i], h), m_out,
+                        v_out)
 
 
 @loop
@@ -471,10 +550,29 @@ class CPUBackend(Backend):
                    f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
                    f["eta_sfs"], f[mass], f["fce"], with_step(self.params, float(dt)),
                    self._fbuf, self._vbuf, f["force"], f["vsig"], f["mdot"], f["acc"],
-                   f["closure"])
+                   f["closure"], f["face_sum"])
         self.add_time("forces", time.perf_counter() - t0)
         self._stale("forces", velocity=velocity, mass=mass)
         self.pair_count = nl.entries
+
+    def shifting(self):
+        self._refresh("shifting")
+        f, nl = self.f, self.neighbours
+        t0 = time.perf_counter()
+        shifting_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["h_inv"], f["vol"],
+                      f["face_sum"], self.params, f["du"])
+        self.add_time("shifting", time.perf_counter() - t0)
+        self._stale("shifting")
+
+    def mitigation(self, velocity, mass):
+        self._refresh("mitigation", velocity=velocity, mass=mass)
+        f, nl = self.f, self.neighbours
+        t0 = time.perf_counter()
+        mitigation_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"],
+                        f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"],
+                        f["du"], f[mass], self.params, f["force"], f["mdot"], f["acc"])
+        self.add_time("mitigation", time.perf_counter() - t0)
+        self._stale("mitigation", velocity=velocity, mass=mass)
 
     # -- integrator (owned particles only) ------------------------------------------------------
     def kick(self, h, out="v"):
@@ -484,6 +582,16 @@ class CPUBackend(Backend):
     def drift(self, dt):
         drift_loop(self.own("x"), self.own("v"), dt, self.box)
         self._stale(None, names=("x",))
+
+    def ale_drift(self, dt):
+        o = self.own
+        ale_drift_loop(o("x"), o("v"), o("du"), dt, self.box)
+        self._stale(None, names=("x",))
+
+    def conservative_kick(self, h, out=("m", "v")):
+        o = self.own
+        conservative_kick_loop(o("m"), o("v"), o("force"), o("mdot"), h, o(out[0]), o(out[1]))
+        self._stale(None, names=out)
 
     def eulerian_predict(self, dt):
         o = self.own

@@ -35,9 +35,14 @@ from numba import cuda, types
 from .. import neighbours as nb
 from ..jit import physics, real_source_variant, real_variant
 from ..physics.geometry import minimum_image
-from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
-                              density_pair, displacement_squared, drift, eulerian_correct,
-                              eulerian_predict, face_state, filter_width,
+from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
+                                  closure_gradient, mitigation_pair, mitigation_state,
+                                  shift_init, shift_pair, shift_reference_weight_inv,
+                                  shift_velocity)
+from ..physics.passes import (H_CONVERGED, H_ITERATE, conservative_kick, density_finish,
+                              density_init, density_pair, displacement_squared, drift,
+                              eulerian_correct, eulerian_predict, face_state, filter_width,
+                              force_finish,
                               force_pair, gradient_fields, gradient_finish, gradient_init,
                               gradient_pair, interacts, kick, particle_timestep,
                               particle_volume, row3, row9, separation, store_forces,
@@ -45,7 +50,7 @@ from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_in
 from ..physics.eos import sound_speed
 from ..physics.flux import FRAME_EULERIAN
 from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      fields_with_role, real_params, with_step)
+                      fields_with_role, mass_exchange, real_params, with_step)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -389,7 +394,7 @@ def _k_eddy_viscosity_check(eta_sfs, bad_index, owned):
 
 
 def _k_forces(x, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
-              start, box, g, cull2, prm, force, vsig, mdot, acc, closure, owned):
+              start, box, g, cull2, prm, force, vsig, mdot, acc, closure, face_sum, owned):
     x = raw(x); vol = raw(vol); H = raw(H); h_inv = raw(h_inv); rho = raw(rho); v = raw(v)
     B = raw(B)
     grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
@@ -441,7 +446,101 @@ def _k_forces(x, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, ce
             aa += A
             vs = max(vs, w)
     store_forces(i, fm, fx, fy, fz, vs, (ax, ay, az), aa, m, raw(force), raw(mdot), raw(vsig),
-                 raw(acc), raw(closure))
+                 raw(acc), raw(closure), raw(face_sum))
+
+
+def _k_shifting(x, H, h_inv, vol, face_sum, cell_flat, rank, start, box, g, cull2, prm, du,
+                owned):
+    """Pass 'shifting' (physics/mitigation.py): du_i of the law prm.shift_law."""
+    x = raw(x); H = raw(H); h_inv = raw(h_inv); vol = raw(vol); face_sum = raw(face_sum)
+    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start); du = raw(du)
+    i = cuda.grid(1)
+    if i >= x.shape[0] or owned[i] == 0:
+        return
+    if prm.shift_law == SHIFT_CLOSURE:
+        gs = closure_gradient(row3(face_sum, i), vol[i])
+    else:
+        hinv = h_inv[i]
+        wref = shift_reference_weight_inv(prm.kid, vol[i], hinv)
+        gs = shift_init()
+        nv = visit_total(g)
+        for q in range(nv):
+            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+            if c < 0:
+                continue
+            for j in range(start[c], start[c + 1]):
+                if j != i:
+                    dx, dy, dz, r2 = separation(x, i, j, box)
+                    gs = shift_pair(gs, prm.shift_law, prm.kid, dx, dy, dz, r2, hinv, vol[j],
+                                    wref)
+    du[i, 0], du[i, 1], du[i, 2] = shift_velocity(gs, H[i], prm.shift_coefficient,
+                                                        prm.shift_max)
+
+
+def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, m, cell_flat, rank, start, box, g,
+                  cull2, prm, force, mdot, acc, owned):
+    """Pass 'mitigation' (physics/mitigation.py): the shifting and density-diffusion
+    exchange added to F_i and dm_i/dt; each pair in id order, i takes its side."""
+    x = raw(x); H = raw(H); h_inv = raw(h_inv); vol = raw(vol); rho = raw(rho); v = raw(v)
+    B = raw(B); grho = raw(grho); du = raw(du); m = raw(m)
+    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    force = raw(force); mdot = raw(mdot); acc = raw(acc)
+    i = cuda.grid(1)
+    if i >= x.shape[0] or owned[i] == 0:
+        return
+    idi = ids[i]
+    hi = H[i]
+    shifting = prm.shift_law != SHIFT_NONE
+    ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
+    fm = 0.0
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    nv = visit_total(g)
+    for q in range(nv):
+        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+        if c < 0:
+            continue
+        for j in range(start[c], start[c + 1]):
+            if j == i:
+                continue
+            dx, dy, dz, r2 = separation(x, i, j, box)
+            if not interacts(r2, hi, H[j]):
+                continue
+            if idi < ids[j]:
+                a, b, ex, ey, ez, sgn = i, j, dx, dy, dz, 1.0
+            else:
+                a, b, ex, ey, ez, sgn = j, i, -dx, -dy, -dz, -1.0
+            cs = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
+            dm, px, py, pz = mitigation_pair(
+                ex, ey, ez, r2, prm.kid, mitigation_state(a, vol, H, h_inv, rho, v, B, grho, du),
+                mitigation_state(b, vol, H, h_inv, rho, v, B, grho, du), shifting,
+                prm.density_diffusion, cs)
+            fm += sgn * dm
+            fx += sgn * px
+            fy += sgn * py
+            fz += sgn * pz
+    mdot[i] += fm
+    force[i, 0] += fx
+    force[i, 1] += fy
+    force[i, 2] += fz
+    acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2], m[i])
+
+
+def _k_ale_drift(x, v, du, dt, box):
+    x = raw(x); v = raw(v); du = raw(du)
+    i = cuda.grid(1)
+    if i < x.shape[0]:
+        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
+                                          dt, box)
+
+
+def _k_conservative_kick(m, v, F, mdot, h, m_out, v_out):
+    m = raw(m); v = raw(v); F = raw(F); mdot = raw(mdot); m_out = raw(m_out); v_out = raw(v_out)
+    i = cuda.grid(1)
+    if i < m.shape[0]:
+        store_row1_row3(i, conservative_kick(m[i], row3(v, i), row3(F, i), mdot[i], h), m_out,
+                        v_out)
 
 
 def _k_kick(v, a, h, out):
@@ -581,7 +680,14 @@ KERNELS = {
     "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1", "i1")),
     "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2",
                            "r1", "r1", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
-                           "r1", "r1", "r2", "r1", "i1")),
+                           "r1", "r1", "r2", "r1", "r2", "i1")),
+    "shifting": (_k_shifting, ("r2", "r1", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
+                               "f", "prm", "r2", "i1")),
+    "mitigation": (_k_mitigation, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2",
+                                   "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
+                                   "r1", "r2", "i1")),
+    "ale_drift": (_k_ale_drift, ("r2", "r2", "r2", "f", "box")),
+    "conservative_kick": (_k_conservative_kick, ("r1", "r2", "r2", "r1", "f", "r1", "r2")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
@@ -666,10 +772,12 @@ class CUDABackend(Backend):
         """Device arrays for n particles (fields at their declared initial values);
         ``owned``: 1 for this process's particles, 0 for ghost copies (distributed runs)."""
         self.n = int(n)
-        eulerian_only = {"m_pred", "m_half", "P_half"}
+        eulerian_only = {"m_half", "P_half"}
         self.f = {}
         for fd in FIELDS:
             if fd.name in eulerian_only and self.params.frame != FRAME_EULERIAN:
+                continue
+            if fd.name == "m_pred" and not mass_exchange(self.params):
                 continue
             dt = np.int64 if fd.kind == "int" else self.dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
@@ -912,8 +1020,25 @@ class CUDABackend(Backend):
                     f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
                     f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
                     real_params(with_step(self.params, float(dt)), self._real), f["force"],
-                    f["vsig"], f["mdot"], f["acc"], f["closure"], self.owned)
+                    f["vsig"], f["mdot"], f["acc"], f["closure"], f["face_sum"], self.owned)
         self._stale("forces", velocity=velocity, mass=mass)
+
+    def shifting(self):
+        self._refresh("shifting")
+        f = self.f
+        self._timed("shifting", self._launch, "shifting", self.n, f["x"], f["H"], f["h_inv"],
+                    f["vol"], f["face_sum"], *self._walk(), self.kernel_params, f["du"],
+                    self.owned)
+        self._stale("shifting")
+
+    def mitigation(self, velocity, mass):
+        self._refresh("mitigation", velocity=velocity, mass=mass)
+        f = self.f
+        self._timed("mitigation", self._launch, "mitigation", self.n, f["x"], f["ids"], f["H"],
+                    f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["du"],
+                    f[mass], *self._walk(), self.kernel_params, f["force"], f["mdot"],
+                    f["acc"], self.owned)
+        self._stale("mitigation", velocity=velocity, mass=mass)
 
     # -- integrator (ghost copies are advanced too, harmlessly: refreshed before read) -------
     def kick(self, h, out="v"):
@@ -925,6 +1050,17 @@ class CUDABackend(Backend):
         f = self.f
         self._launch("drift", self.n, f["x"], f["v"], self._real(dt), self.box)
         self._stale(None, names=("x",))
+
+    def ale_drift(self, dt):
+        f = self.f
+        self._launch("ale_drift", self.n, f["x"], f["v"], f["du"], self._real(dt), self.box)
+        self._stale(None, names=("x",))
+
+    def conservative_kick(self, h, out=("m", "v")):
+        f = self.f
+        self._launch("conservative_kick", self.n, f["m"], f["v"], f["force"], f["mdot"],
+                     self._real(h), f[out[0]], f[out[1]])
+        self._stale(None, names=out)
 
     def eulerian_predict(self, dt):
         f = self.f

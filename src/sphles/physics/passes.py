@@ -287,10 +287,15 @@ def force_finish(fx, fy, fz, m):
 
 
 @physics
-def store_forces(i, fm, fx, fy, fz, vs, sa, sabs, m, force, mdot, vsig, acc, closure):
-    """Write the force pass's outputs for particle i: F_i, dm_i/dt, v_sig,i, F_i / M_i and
-    the face closure error |sum_j A_ij| / sum_j |A_ij| from sa = sum_j A_ij and sabs =
-    sum_j |A_ij| (zero on a regular lattice; docs/method.md section 2)."""
+def store_forces(i, fm, fx, fy, fz, vs, sa, sabs, m, force, mdot, vsig, acc, closure,
+                 face_sum):
+    """Write the force pass's outputs for particle i: F_i, dm_i/dt, v_sig,i, F_i / M_i,
+    the face-closure vector sa = sum_j A_ij and the face closure error |sum_j A_ij| /
+    sum_j |A_ij| (sabs = sum_j |A_ij|; zero on a regular lattice; docs/method.md
+    section 2)."""
+    face_sum[i, 0] = sa[0]
+    face_sum[i, 1] = sa[1]
+    face_sum[i, 2] = sa[2]
     closure[i] = 0.0
     if sabs > 0.0:
         closure[i] = math.sqrt(sa[0] * sa[0] + sa[1] * sa[1] + sa[2] * sa[2]) / sabs
@@ -338,6 +343,16 @@ def drift(x, v, dt, box):
     return (wrap_coordinate(x[0] + v[0] * dt, box[0]),
             wrap_coordinate(x[1] + v[1] * dt, box[1]),
             wrap_coordinate(x[2] + v[2] * dt, box[2]))
+
+
+@physics
+def conservative_kick(m, v, F, mdot, h):
+    """A kick of m and P = m v by h: (m + dm/dt h, (m v + F h) / (m + dm/dt h)) (the
+    Lagrangian frame with mass exchange, docs/method.md section 6c)."""
+    m_new = m + mdot * h
+    s = 1.0 / m_new
+    return m_new, ((m * v[0] + F[0] * h) * s, (m * v[1] + F[1] * h) * s,
+                   (m * v[2] + F[2] * h) * s)
 
 
 @physics

@@ -1,0 +1,184 @@
+"""Tables of the noise-mitigation experiment (docs/noise_mitigation.md) from analysed runs.
+
+    python benchmarks/noise_bands.py RUN_DIR [RUN_DIR ...] [--times 9 14] [--pairs]
+    python benchmarks/noise_bands.py --study runs/noise [--times 9 14] [--pairs]
+
+Per run (``sphles analyze`` output in RUN_DIR/analysis/analysis.h5 and series.csv):
+
+- e_v at the given times and the peak of eps_t = -de_v/dt (smoothed over 0.5, as
+  benchmarks/compare_dns.py), next to the DNS (Re = 5000 series of Incompact3d, the paper's
+  fig. 4 reference) or, for Re = 100 runs, the spectral reference of validation/;
+- at each time with a snapshot: the energy of fixed spectral bands in units of k_kern =
+  2 pi / D_K (the noise range k > k_kern; the deficit range k_kern/2 < k <= k_kern below
+  it; the resolved range k <= k_kern/2), the peculiar velocity u_pec = sqrt(|tau_imp|_F /
+  rho) (paper eq. 4.5-4.6: tau_imp = -sum_j m_j W_ij dv_ij dv_ij^T, i.e. rho times the
+  kernel-scale velocity covariance), mass-weighted mean and 95th percentile, and the
+  R-index (eq. 4.7): mean, 5th, 50th and 95th percentiles.
+- ``--pairs``: for runs named X and X_sigma (a study's naming), what sigma withdraws per
+  band, E_X - E_X_sigma, at each time.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+#: band edges in units of k_kern: resolved, deficit, noise
+BANDS = (("resolved", 0.0, 0.5), ("deficit", 0.5, 1.0), ("noise", 1.0, math.inf))
+
+
+def series(run):
+    from sphles.io.series import read_series
+    s = read_series(Path(run) / "series.csv")
+    return np.asarray(s["t"]), np.asarray(s["e_v"])
+
+
+def smoothed_rate(t, e, window=0.5):
+    """-de_v/dt by differences over +-window/2 (interpolated), on the run's own times."""
+    lo, hi = t - 0.5 * window, t + 0.5 * window
+    ok = (lo >= t[0]) & (hi <= t[-1])
+    r = -(np.interp(hi, t, e) - np.interp(lo, t, e)) / window
+    return t[ok], r[ok]
+
+
+def snapshots(run):
+    """{time: (k, E, k_kern, tau_norm, R, rho)} from analysis.h5 and the snapshots."""
+    from sphles.io.snapshots import read_snapshot
+    out = {}
+    path = Path(run) / "analysis" / "analysis.h5"
+    if not path.exists():
+        return out
+    with h5py.File(path, "r") as f:
+        for name in sorted(f):
+            g = f[name]
+            t = float(g.attrs["Time"])
+            snap = read_snapshot(Path(run) / f"{name}.h5")
+            order = np.argsort(snap["ParticleIDs"])      # analysis.h5 is in id order
+            rho = np.asarray(snap["Density"])[order] if "Density" in snap else None
+            m = np.asarray(snap["Masses"])[order]
+            out[round(t, 3)] = dict(k=np.asarray(g["spectrum/k"]), E=np.asarray(g["spectrum/E"]),
+                                    k_kern=float(g.attrs["k_kern"]),
+                                    tau=np.asarray(g["ImplicitSFSNorm"]),
+                                    R=np.asarray(g["RIndex"]), rho=rho, m=m)
+    return out
+
+
+def band_energies(k, E, k_kern):
+    return {name: float(np.sum(E[(k > lo * k_kern) & (k <= hi * k_kern)]))
+            for name, lo, hi in BANDS}
+
+
+def peculiar(s):
+    rho = s["rho"] if s["rho"] is not None else np.ones_like(s["tau"])
+    u = np.sqrt(np.maximum(s["tau"], 0.0) / rho)
+    w = s["m"] / np.sum(s["m"])
+    return float(np.sum(w * u)), float(np.percentile(u, 95))
+
+
+def reference(run):
+    """(label, t, e_v) of the reference for a run's Reynolds number."""
+    from sphles.config import load_config
+    cfg = load_config(Path(run) / "config.toml")
+    re = cfg.fluid.rho_ref * cfg.case.velocity / cfg.fluid.eta if cfg.fluid.eta > 0 else math.inf
+    if abs(re - 100) < 1:
+        p = Path(__file__).resolve().parents[1] / "validation" / "reference" / "tgv_re100_n64.csv"
+        d = np.loadtxt(p, delimiter=",", comments="#")
+        return "spectral Re 100", d[:, 0], d[:, 1]
+    from sphles.reference import dns_series
+    d = dns_series(5000)
+    return "DNS Re 5000", np.asarray(d["t"]), np.asarray(d["e_v"])
+
+
+def run_rows(runs, times):
+    rows = []
+    for run in runs:
+        t, e = series(run)
+        tr, r = smoothed_rate(t, e)
+        i = int(np.argmax(r)) if len(r) else 0
+        row = dict(run=Path(run).name, e_v={w: float(np.interp(w, t, e)) for w in times
+                                            if w <= t[-1] + 1e-9},
+                   peak=(float(tr[i]), float(r[i])) if len(r) else (math.nan, math.nan),
+                   snaps={})
+        for when, s in snapshots(run).items():
+            if any(abs(when - w) < 1e-6 for w in times):
+                row["snaps"][when] = dict(bands=band_energies(s["k"], s["E"], s["k_kern"]),
+                                          pec=peculiar(s),
+                                          R=(float(np.mean(s["R"])),
+                                             *[float(np.percentile(s["R"], q))
+                                               for q in (5, 50, 95)]))
+        rows.append(row)
+    return rows
+
+
+def print_tables(rows, runs, times, pairs, out=sys.stdout):
+    label, rt, re = reference(runs[0])
+    rr_t, rr = smoothed_rate(rt, re)
+    j = int(np.argmax(rr))
+    out.write(f"| run | " + " | ".join(f"e_v({w:g})" for w in times) + " | eps_t peak (t) |\n")
+    out.write("|---|" + "---|" * (len(times) + 1) + "\n")
+    out.write(f"| {label} | " + " | ".join(f"{np.interp(w, rt, re):.5f}" for w in times)
+              + f" | {rr[j]:.5f} ({rr_t[j]:.2f}) |\n")
+    for row in rows:
+        cells = []
+        for w in times:
+            v = row["e_v"].get(w)
+            cells.append("–" if v is None else
+                         f"{v:.5f} ({100 * (v / np.interp(w, rt, re) - 1):+.1f} %)")
+        out.write(f"| {row['run']} | " + " | ".join(cells)
+                  + f" | {row['peak'][1]:.5f} ({row['peak'][0]:.2f}) |\n")
+    for w in times:
+        have = [r for r in rows if any(abs(w - k) < 1e-6 for k in r["snaps"])]
+        if not have:
+            continue
+        out.write(f"\nt = {w:g}: band energies (k in units of k_kern), peculiar velocity "
+                  "u_pec = sqrt(|tau_imp|/rho) (mass mean / 95th pct), R-index (mean / 5 / 50 / "
+                  "95th pct)\n\n| run | resolved | deficit | noise | u_pec | R |\n"
+                  "|---|---|---|---|---|---|\n")
+        for r in have:
+            s = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)
+            b = s["bands"]
+            out.write(f"| {r['run']} | {b['resolved']:.3e} | {b['deficit']:.3e} | "
+                      f"{b['noise']:.3e} | {s['pec'][0]:.4f} / {s['pec'][1]:.4f} | "
+                      + " / ".join(f"{q:.3f}" for q in s["R"]) + " |\n")
+        if pairs:
+            by = {r["run"]: r for r in have}
+            lines = []
+            for name, r in by.items():
+                sig = by.get(name + "_sigma")
+                if sig is None:
+                    continue
+                a = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)["bands"]
+                b = next(v for k, v in sig["snaps"].items() if abs(w - k) < 1e-6)["bands"]
+                lines.append(f"| {name} | " + " | ".join(
+                    f"{a[n] - b[n]:+.3e} ({100 * (a[n] - b[n]) / a[n]:+.0f} %)"
+                    for n, _, _ in BANDS) + " |\n")
+            if lines:
+                out.write(f"\nt = {w:g}: what sigma (f = 1) withdraws per band, E - E_sigma "
+                          "(share of E)\n\n| run | resolved | deficit | noise |\n|---|---|---|---|\n")
+                out.writelines(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="*")
+    p.add_argument("--study", help="a study directory (its study.json lists the runs)")
+    p.add_argument("--times", type=float, nargs="+", default=[9.0, 14.0])
+    p.add_argument("--pairs", action="store_true")
+    a = p.parse_args(argv)
+    runs = list(a.runs)
+    if a.study:
+        st = json.loads((Path(a.study) / "study.json").read_text())
+        runs += [str(Path(a.study) / name) for name in st["runs"]]
+    if not runs:
+        p.error("no runs")
+    rows = run_rows(runs, a.times)
+    print_tables(rows, runs, a.times, a.pairs)
+
+
+if __name__ == "__main__":
+    main()

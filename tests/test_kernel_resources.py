@@ -21,7 +21,7 @@ KERNEL_BUDGET = {
     "summary": (128, 104),
     "density": (96, 64),
     "count_pairs": (72, 56),
-    "mitigation": (160, 88),
+    "mitigation": (224, 104),
     "shifting": (80, 56),
     "upkeep_partials": (48, 40),
     "eulerian_predict": (48, 32),

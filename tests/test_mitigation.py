@@ -9,6 +9,8 @@ import pytest
 from sphles import Simulation
 from sphles.cases import make_initial_state
 from sphles.config import ConfigError
+from sphles.physics.mitigation import SHIFT_REMAP_DONOR as DONOR
+from sphles.physics.mitigation import SHIFT_REMAP_LINEAR as LINEAR
 from sphles.physics.mitigation import mitigation_pair
 from sphles.scheme import make_params, mass_exchange
 from sphles.sfs import get_model
@@ -17,7 +19,8 @@ from conftest import kinetic_energy
 
 LAWS = ("lind", "delta_plus", "closure")
 VARIANTS = [("scheme.density_diffusion=0.1",)] + [(f"scheme.shifting={law}",) for law in LAWS] \
-    + [("scheme.shifting=closure", "scheme.density_diffusion=0.1")]
+    + [("scheme.shifting=closure", "scheme.density_diffusion=0.1"),
+       ("scheme.shifting=closure", "scheme.shifting_remap=donor")]
 
 
 def _state(rng, n=1):
@@ -26,14 +29,14 @@ def _state(rng, n=1):
     B[[0, 3, 5]] = 2.0 + rng.random(3)
     return (0.01 * (1 + rng.random()), 0.8 + 0.2 * rng.random(), 1.0, 1.0 + 0.05 * rng.normal(),
             tuple(rng.normal(size=3)), tuple(B), tuple(rng.normal(size=3) * 0.1),
-            tuple(rng.normal(size=3) * 0.05))
+            tuple(rng.normal(size=3) * 0.05), tuple(rng.normal(size=9) * 0.1))
 
 
-def _with(S, H=None, rho=None, grad=None, du=None):
-    V, H0, hi, r0, v, B, g, u = S
+def _with(S, H=None, rho=None, grad=None, du=None, J=None):
+    V, H0, hi, r0, v, B, g, u, J0 = S
     H = H0 if H is None else H
     return (V, H, 1.0 / H, r0 if rho is None else rho, v, B, g if grad is None else grad,
-            u if du is None else du)
+            u if du is None else du, J0 if J is None else J)
 
 
 def test_paper_configuration_has_no_mitigation(cfg_factory):
@@ -50,9 +53,10 @@ def test_pair_exchange_is_antisymmetric_bit_for_bit():
     rng = np.random.default_rng(1)
     for _ in range(50):
         a, b = _with(_state(rng), H=1.0), _with(_state(rng), H=0.9)
-        d = rng.normal(size=3) * 0.3
+        d = rng.normal(size=3)
+        d *= 0.85 * rng.random() / np.linalg.norm(d)       # inside both supports
         r2 = float(d @ d)
-        for shifting, delta in ((True, 0.0), (False, 0.1), (True, 0.1)):
+        for shifting, delta in ((DONOR, 0.0), (LINEAR, 0.0), (0, 0.1), (LINEAR, 0.1)):
             ab = mitigation_pair(*d, r2, 3, a, b, shifting, delta, 5.0)
             ba = mitigation_pair(*(-d), r2, 3, b, a, shifting, delta, 5.0)
             assert ab == tuple(-q for q in ba)
@@ -69,27 +73,37 @@ def test_density_diffusion_leaves_a_linear_density_alone():
         d = xb - xa
         a = _with(_state(rng), H=2.0, rho=1.0 + g @ xa, grad=tuple(g))
         b = _with(_state(rng), H=2.0, rho=1.0 + g @ xb, grad=tuple(g))
-        dm = mitigation_pair(*d, float(d @ d), 3, a, b, False, 0.1, 5.0)[0]
+        dm = mitigation_pair(*d, float(d @ d), 3, a, b, 0, 0.1, 5.0)[0]
         assert abs(dm) < 1e-15
         a0, b0 = _with(a, grad=(0.0, 0.0, 0.0)), _with(b, grad=(0.0, 0.0, 0.0))
-        dm0 = mitigation_pair(*d, float(d @ d), 3, a0, b0, False, 0.1, 5.0)[0]
+        dm0 = mitigation_pair(*d, float(d @ d), 3, a0, b0, 0, 0.1, 5.0)[0]
         assert dm0 * (g @ d) > 0          # uncorrected: mass flows down the gradient to a
 
 
 def test_shift_flux_takes_the_mass_the_face_sweeps():
-    """A face moving towards b takes b's density: dm_a = rho_b (du_f . A) and momentum
-    dm_a v_b; towards a it gives a's."""
+    """A face moving towards b takes b's state: dm_a = rho_b (du_f . A) and momentum
+    dm_a v_b (donor remap), or b's limited linear reconstruction at the midpoint (linear);
+    towards a it gives a's."""
     rng = np.random.default_rng(3)
     a, b = _state(rng), _state(rng)
     d = np.array([0.3, 0.0, 0.0])
-    fwd = mitigation_pair(*d, 0.09, 3, _with(a, H=1.0, du=(0.1, 0, 0)),
-                          _with(b, H=1.0, du=(0.1, 0, 0)), True, 0.0, 5.0)
-    back = mitigation_pair(*d, 0.09, 3, _with(a, H=1.0, du=(-0.1, 0, 0)),
-                           _with(b, H=1.0, du=(-0.1, 0, 0)), True, 0.0, 5.0)
+    ga, gb = np.array(a[6]), np.array(b[6])
+    Ja, Jb = np.array(a[8]).reshape(3, 3), np.array(b[8]).reshape(3, 3)
+
+    def pair(u, remap):
+        return mitigation_pair(*d, 0.09, 3, _with(a, H=1.0, du=u), _with(b, H=1.0, du=u),
+                               remap, 0.0, 5.0)
+
+    fwd, back = pair((0.1, 0, 0), DONOR), pair((-0.1, 0, 0), DONOR)
     assert fwd[0] > 0 > back[0]
     assert fwd[1] / fwd[0] == pytest.approx(b[4][0])
     assert back[1] / back[0] == pytest.approx(a[4][0])
     assert fwd[0] / b[3] == pytest.approx(-back[0] / a[3])
+    fwd, back = pair((0.1, 0, 0), LINEAR), pair((-0.1, 0, 0), LINEAR)
+    rho_b, rho_a = b[3] - 0.5 * gb @ d, a[3] + 0.5 * ga @ d
+    assert fwd[0] / rho_b == pytest.approx(-back[0] / rho_a)
+    assert np.allclose(np.array(fwd[1:]) / fwd[0], np.array(b[4]) - 0.5 * Jb @ d)
+    assert np.allclose(np.array(back[1:]) / back[0], np.array(a[4]) + 0.5 * Ja @ d)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -170,6 +170,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                        hi=100.0),
         "shifting_velocity": Option(float, -1.0, "U_ref of the shifting velocity; negative: "
                                     "case.velocity", hi=1e6),
+        "shifting_remap": Option(str, "linear", "state of the mass a shifted face sweeps: "
+                                 "linear (the donor particle's limited linear reconstruction "
+                                 "at the face midpoint, second order) or donor (its particle "
+                                 "values, first order: more dissipative)",
+                                 choices=("linear", "donor")),
         "density_diffusion": Option(float, 0.0, "delta of the density-diffusion mass exchange "
                                     "(Molteni & Colagrossi 2009, Antuono et al. 2010 with the "
                                     "gradient correction: a linear density is not diffused; "

@@ -30,7 +30,7 @@ import numpy as np
 from .kernels import kernel_id
 from .physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from .physics.gradients import LIMITER_CONSTANTS
-from .physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE
+from .physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS
 from .physics.riemann import UPWIND_SWITCHES
 from .physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 
@@ -122,7 +122,7 @@ class Pass:
 _FORCE_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
                 "eta_sfs", "mass", "fce")
 _MITIGATION_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho",
-                     "du")
+                     "du", "J")
 PASSES = (
     Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), neighbour_reads=("x",)),
     Pass("volumes", ("mass", "n", "H"), ("rho", "vol", "h_inv"), pair=False),
@@ -173,6 +173,7 @@ class SchemeParams(NamedTuple):
     shift_law: int = 0       # mitigation.SHIFT_LAWS (0: no shifting)
     shift_coefficient: float = 0.0  # A U_ref of du = -A U_ref H g
     shift_max: float = 0.0   # cap on |du| (U_ref)
+    shift_remap: int = 2     # mitigation.SHIFT_REMAPS: donor state of the swept mass
     density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
 
 
@@ -203,6 +204,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         gamma=float(fl.gamma), shift_law=law,
         shift_coefficient=float(a * u_ref) if law != SHIFT_NONE else 0.0,
         shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
+        shift_remap=SHIFT_REMAPS[sc.shifting_remap],
         density_diffusion=float(sc.density_diffusion))
 
 

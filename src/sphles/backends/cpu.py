@@ -219,15 +219,15 @@ def shifting_loop(x, box, start, end, nbr, H, h_inv, vol, face_sum, prm, du):
 
 
 @loop
-def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, du, m, prm,
-                    force, mdot, acc):
+def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, du, J, m,
+                    prm, force, mdot, acc):
     """Pass 'mitigation': adds the shifting and density-diffusion exchange of mass and
     momentum (physics/mitigation.py) to F_i and dm_i/dt, then dv_i/dt = F_i / m_i.  Each
     particle gathers over its neighbours; every pair is evaluated with its operands in id
     order and i takes its side, so the exchange is antisymmetric bit for bit."""
-    shifting = prm.shift_law != SHIFT_NONE
+    shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
     for i in prange(start.shape[0]):
-        Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du)
+        Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J)
         idi = ids[i]
         fm = fx = fy = fz = 0.0
         ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
@@ -236,7 +236,7 @@ def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho
             dx, dy, dz, r2 = separation(x, i, j, box)
             if not interacts(r2, H[i], H[j]):
                 continue
-            Sj = mitigation_state(j, vol, H, h_inv, rho, v, B, grho, du)
+            Sj = mitigation_state(j, vol, H, h_inv, rho, v, B, grho, du, J)
             c = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
             if ids[j] < idi:
                 dm, px, py, pz = mitigation_pair(-dx, -dy, -dz, r2, prm.kid, Sj, Si, shifting,
@@ -570,7 +570,8 @@ class CPUBackend(Backend):
         t0 = time.perf_counter()
         mitigation_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"],
                         f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"],
-                        f["du"], f[mass], self.params, f["force"], f["mdot"], f["acc"])
+                        f["du"], f["J"], f[mass], self.params, f["force"], f["mdot"],
+                        f["acc"])
         self.add_time("mitigation", time.perf_counter() - t0)
         self._stale("mitigation", velocity=velocity, mass=mass)
 

@@ -477,12 +477,12 @@ def _k_shifting(x, H, h_inv, vol, face_sum, cell_flat, rank, start, box, g, cull
                                                         prm.shift_max)
 
 
-def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, m, cell_flat, rank, start, box, g,
-                  cull2, prm, force, mdot, acc, owned):
+def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, J, m, cell_flat, rank, start, box,
+                  g, cull2, prm, force, mdot, acc, owned):
     """Pass 'mitigation' (physics/mitigation.py): the shifting and density-diffusion
     exchange added to F_i and dm_i/dt; each pair in id order, i takes its side."""
     x = raw(x); H = raw(H); h_inv = raw(h_inv); vol = raw(vol); rho = raw(rho); v = raw(v)
-    B = raw(B); grho = raw(grho); du = raw(du); m = raw(m)
+    B = raw(B); grho = raw(grho); du = raw(du); J = raw(J); m = raw(m)
     cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
     force = raw(force); mdot = raw(mdot); acc = raw(acc)
     i = cuda.grid(1)
@@ -490,7 +490,7 @@ def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, m, cell_flat, rank
         return
     idi = ids[i]
     hi = H[i]
-    shifting = prm.shift_law != SHIFT_NONE
+    shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
     ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
     fm = 0.0
     fx = 0.0
@@ -513,8 +513,9 @@ def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, m, cell_flat, rank
                 a, b, ex, ey, ez, sgn = j, i, -dx, -dy, -dz, -1.0
             cs = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
             dm, px, py, pz = mitigation_pair(
-                ex, ey, ez, r2, prm.kid, mitigation_state(a, vol, H, h_inv, rho, v, B, grho, du),
-                mitigation_state(b, vol, H, h_inv, rho, v, B, grho, du), shifting,
+                ex, ey, ez, r2, prm.kid, mitigation_state(a, vol, H, h_inv, rho, v, B, grho,
+                                                          du, J),
+                mitigation_state(b, vol, H, h_inv, rho, v, B, grho, du, J), shifting,
                 prm.density_diffusion, cs)
             fm += sgn * dm
             fx += sgn * px
@@ -684,7 +685,7 @@ KERNELS = {
     "shifting": (_k_shifting, ("r2", "r1", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
                                "f", "prm", "r2", "i1")),
     "mitigation": (_k_mitigation, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2",
-                                   "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
+                                   "r2", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
                                    "r1", "r2", "i1")),
     "ale_drift": (_k_ale_drift, ("r2", "r2", "r2", "f", "box")),
     "conservative_kick": (_k_conservative_kick, ("r1", "r2", "r2", "r1", "f", "r1", "r2")),
@@ -1036,7 +1037,7 @@ class CUDABackend(Backend):
         f = self.f
         self._timed("mitigation", self._launch, "mitigation", self.n, f["x"], f["ids"], f["H"],
                     f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["du"],
-                    f[mass], *self._walk(), self.kernel_params, f["force"], f["mdot"],
+                    f["J"], f[mass], *self._walk(), self.kernel_params, f["force"], f["mdot"],
                     f["acc"], self.owned)
         self._stale("mitigation", velocity=velocity, mass=mass)
 

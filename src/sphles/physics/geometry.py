@@ -10,6 +10,7 @@ Symmetric 3x3 matrices are 6-tuples (xx, xy, xz, yy, yz, zz).
 import math
 
 from ..jit import physics
+from ..kernels import kernel_w_dw_inv
 
 #: Largest condition number accepted for E before it is regularised (docs/method.md section 2).
 KAPPA_MAX = 1.0e4
@@ -123,6 +124,21 @@ def sym3_apply(B, x, y, z):
     return (B[0] * x + B[1] * y + B[2] * z,
             B[1] * x + B[3] * y + B[4] * z,
             B[2] * x + B[4] * y + B[5] * z)
+
+
+@physics
+def pair_face_area(kid, dx, dy, dz, r, Vi, Hi, hinv_i, Bi, Vj, Hj, hinv_j, Bj):
+    """A_ij (:func:`face_area`) with each particle's kernel term W(r, H), dW/dr evaluated
+    where r < H (zero beyond its support); hinv = 1/H."""
+    Wi = 0.0
+    dWi = 0.0
+    Wj = 0.0
+    dWj = 0.0
+    if r < Hi:
+        Wi, dWi = kernel_w_dw_inv(kid, r, hinv_i)
+    if r < Hj:
+        Wj, dWj = kernel_w_dw_inv(kid, r, hinv_j)
+    return face_area(dx, dy, dz, r, Vi, Wi, dWi, Bi, Vj, Wj, dWj, Bj)
 
 
 @physics

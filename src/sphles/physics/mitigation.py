@@ -35,7 +35,7 @@ import math
 
 from ..jit import physics
 from ..kernels import kernel_w_dw_inv, kernel_w_inv
-from .geometry import face_area
+from .geometry import pair_face_area
 
 SHIFT_NONE = 0
 SHIFT_LIND = 1
@@ -50,6 +50,10 @@ SHIFT_LAWS = {"none": SHIFT_NONE, "lind": SHIFT_LIND, "delta_plus": SHIFT_DELTA_
 #: (measured in docs/noise_mitigation.md; Lind's A = 2 and Sun's 2 overshoot there)
 SHIFT_COEFFICIENTS = {SHIFT_NONE: 0.0, SHIFT_LIND: 0.5, SHIFT_DELTA_PLUS: 0.25,
                       SHIFT_CLOSURE: 0.25}
+#: donor state of the mass a shifted face sweeps (scheme.shifting_remap)
+SHIFT_REMAP_DONOR = 1
+SHIFT_REMAP_LINEAR = 2
+SHIFT_REMAPS = {"donor": SHIFT_REMAP_DONOR, "linear": SHIFT_REMAP_LINEAR}
 #: anti-clustering constants of delta+-SPH (Sun et al. 2017)
 DELTA_PLUS_R = 0.2
 DELTA_PLUS_N = 4
@@ -116,42 +120,49 @@ def mitigation_pair(dx, dy, dz, r2, kid, Sa, Sb, shifting, delta, c_s):
     """(dm, Fx, Fy, Fz) of particle a (the lower id) from the mitigation fluxes over its face
     with b; b receives the exact negatives.  Zero for r >= max(H_a, H_b).
 
-    S = (V, H, 1/H, rho, (vx, vy, vz), B, grad rho, du): the particle's side (see
-    :func:`mitigation_state`).  ``shifting``: whether du moves the faces; ``delta``: the
-    density-diffusion coefficient (0: off); c_s the larger sound speed of the pair."""
-    Va, Ha, hia, ra, va, Ba, ga, ua = Sa
-    Vb, Hb, hib, rb, vb, Bb, gb, ub = Sb
+    S = (V, H, 1/H, rho, (vx, vy, vz), B, grad rho, du, J): the particle's side (see
+    :func:`mitigation_state`).  ``shifting``: 0 (du does not move the faces), or the donor
+    state of the swept mass: SHIFT_REMAP_DONOR (the particle's values) or
+    SHIFT_REMAP_LINEAR (its limited linear reconstruction at the face midpoint);
+    ``delta``: the density-diffusion coefficient (0: off); c_s the larger sound speed."""
+    Va, Ha, hia, ra, va, Ba, ga, ua, Ja = Sa
+    Vb, Hb, hib, rb, vb, Bb, gb, ub, Jb = Sb
     hm = max(Ha, Hb)
     if r2 >= hm * hm or r2 <= 0.0:
         return 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
-    Wa = 0.0
-    dWa = 0.0
-    Wb = 0.0
-    dWb = 0.0
-    if r < Ha:
-        Wa, dWa = kernel_w_dw_inv(kid, r, hia)
-    if r < Hb:
-        Wb, dWb = kernel_w_dw_inv(kid, r, hib)
-    Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
+    Ax, Ay, Az = pair_face_area(kid, dx, dy, dz, r, Va, Ha, hia, Ba, Vb, Hb, hib, Bb)
     dm = 0.0
     px = 0.0
     py = 0.0
     pz = 0.0
-    if shifting:
-        # mass swept by the face moving with du_f: rho_d (du_f . A), donor d the side ahead
+    if shifting > 0:
+        # mass swept by the face moving with du_f: rho_d (du_f . A), donor d the side ahead,
+        # its state at the face: the particle's own (shifting = 1) or its limited linear
+        # reconstruction at the midpoint (2)
         s = 0.5 * ((ua[0] + ub[0]) * Ax + (ua[1] + ub[1]) * Ay + (ua[2] + ub[2]) * Az)
         if s > 0.0:
-            m_s = rb * s
-            px = m_s * vb[0]
-            py = m_s * vb[1]
-            pz = m_s * vb[2]
+            hx = -0.5 * dx
+            hy = -0.5 * dy
+            hz = -0.5 * dz
+            rd, vd, gd, Jd = rb, vb, gb, Jb
         else:
-            m_s = ra * s
-            px = m_s * va[0]
-            py = m_s * va[1]
-            pz = m_s * va[2]
-        dm = m_s
+            hx = 0.5 * dx
+            hy = 0.5 * dy
+            hz = 0.5 * dz
+            rd, vd, gd, Jd = ra, va, ga, Ja
+        vfx = vd[0]
+        vfy = vd[1]
+        vfz = vd[2]
+        if shifting == SHIFT_REMAP_LINEAR:
+            rd = rd + gd[0] * hx + gd[1] * hy + gd[2] * hz
+            vfx += Jd[0] * hx + Jd[1] * hy + Jd[2] * hz
+            vfy += Jd[3] * hx + Jd[4] * hy + Jd[5] * hz
+            vfz += Jd[6] * hx + Jd[7] * hy + Jd[8] * hz
+        dm = rd * s
+        px = dm * vfx
+        py = dm * vfy
+        pz = dm * vfz
     if delta > 0.0:
         rinv = 1.0 / r
         ex = dx * rinv
@@ -169,11 +180,12 @@ def mitigation_pair(dx, dy, dz, r2, kid, Sa, Sb, shifting, delta, c_s):
 
 
 @physics
-def mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du):
+def mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J):
     """Particle i's side of :func:`mitigation_pair`."""
     return (vol[i], H[i], h_inv[i], rho[i], (v[i, 0], v[i, 1], v[i, 2]),
             (B[i, 0], B[i, 1], B[i, 2], B[i, 3], B[i, 4], B[i, 5]),
-            (grho[i, 0], grho[i, 1], grho[i, 2]), (du[i, 0], du[i, 1], du[i, 2]))
+            (grho[i, 0], grho[i, 1], grho[i, 2]), (du[i, 0], du[i, 1], du[i, 2]),
+            (J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6], J[i, 7], J[i, 8]))
 
 
 @physics

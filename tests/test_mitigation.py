@@ -106,7 +106,8 @@ def test_shift_flux_takes_the_mass_the_face_sweeps():
     assert np.allclose(np.array(back[1:]) / back[0], np.array(a[4]) + 0.5 * Ja @ d)
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", VARIANTS + [("scheme.frame=eulerian",
+                                                  "scheme.density_diffusion=0.1")])
 def test_mass_and_momentum_conserved(cfg_factory, variant):
     """Disordered flow with unequal masses: the masses change, their sum to round-off, and
     the momentum to round-off of the pair sums."""

@@ -13,7 +13,8 @@ Particle data are passed as tuples:
 import math
 
 from ..jit import physics
-from .geometry import FCE_LEAKY_FACE, pair_face_area
+from ..kernels import kernel_w_dw_inv
+from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
                       pressure_cap, scaled_jump_velocities, upwind_factor)
@@ -70,7 +71,17 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea, ca, hinva = Pa
     Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb, cb, hinvb = Pb
     c_s = max(ca, cb)
-    Ax, Ay, Az = pair_face_area(kid, dx, dy, dz, r, Va, Ha, hinva, Ba, Vb, Hb, hinvb, Bb)
+    # (geometry.pair_face_area computes the same; spelt out here, where the extra call level
+    # costs 2-3 % of the force pass: measured with benchmarks/compare_revisions.py)
+    Wa = 0.0
+    dWa = 0.0
+    Wb = 0.0
+    dWb = 0.0
+    if r < Ha:
+        Wa, dWa = kernel_w_dw_inv(kid, r, hinva)
+    if r < Hb:
+        Wb, dWb = kernel_w_dw_inv(kid, r, hinvb)
+    Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
     Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     if not (Aabs > 0.0):
         return 0.0, 0.0, 0.0, 0.0, Ax, Ay, Az, Aabs

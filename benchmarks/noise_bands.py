@@ -15,7 +15,8 @@ Per run (``sphles analyze`` output in RUN_DIR/analysis/analysis.h5 and series.cs
   kernel-scale velocity covariance), mass-weighted mean and 95th percentile, and the
   R-index (eq. 4.7): mean, 5th, 50th and 95th percentiles.
 - ``--pairs``: for runs named X and X_sigma (a study's naming), what sigma withdraws per
-  band, E_X - E_X_sigma, at each time.
+  band, E_X - E_X_sigma, at each time ("–" for a band without energy: at 24^3, k_kern =
+  3.8 and the resolved band k <= 1.9 holds only the shell k = 1, empty for the TGV).
 """
 from __future__ import annotations
 
@@ -154,7 +155,9 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
                     continue
                 a = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)["bands"]
                 b = next(v for k, v in sig["snaps"].items() if abs(w - k) < 1e-6)["bands"]
+                total = sum(a.values())
                 lines.append(f"| {name} | " + " | ".join(
+                    "–" if abs(a[n]) < 1e-6 * total else
                     f"{a[n] - b[n]:+.3e} ({100 * (a[n] - b[n]) / a[n]:+.0f} %)"
                     for n, _, _ in BANDS) + " |\n")
             if lines:

@@ -220,39 +220,67 @@ def shifting_loop(x, box, start, end, nbr, H, h_inv, vol, face_sum, prm, du):
 
 @loop
 def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, du, J, m,
-                    prm, force, mdot, acc):
+                    prm, fbuf, force, mdot, acc):
     """Pass 'mitigation': adds the shifting and density-diffusion exchange of mass and
-    momentum (physics/mitigation.py) to F_i and dm_i/dt, then dv_i/dt = F_i / m_i.  Each
-    particle gathers over its neighbours; every pair is evaluated with its operands in id
-    order and i takes its side, so the exchange is antisymmetric bit for bit."""
+    momentum (physics/mitigation.py) to F_i and dm_i/dt, then dv_i/dt = F_i / m_i.  As the
+    force loop: each pair evaluated once, by the particle of the lower id (operands in id
+    order), its exchange added to it and subtracted from the other in per-chunk buffers
+    (fbuf, columns 0-3); a pair with a ghost is evaluated in id order and only i's side
+    kept.  Antisymmetric bit for bit, independent of the thread count."""
+    n = start.shape[0]
+    T = fbuf.shape[0]
     shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
-    for i in prange(start.shape[0]):
-        Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J)
-        idi = ids[i]
-        fm = fx = fy = fz = 0.0
-        ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
-        for k in range(start[i], end[i]):
-            j = nbr[k]
-            dx, dy, dz, r2 = separation(x, i, j, box)
-            if not interacts(r2, H[i], H[j]):
-                continue
-            Sj = mitigation_state(j, vol, H, h_inv, rho, v, B, grho, du, J)
-            c = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
-            if ids[j] < idi:
-                dm, px, py, pz = mitigation_pair(-dx, -dy, -dz, r2, prm.kid, Sj, Si, shifting,
-                                                 prm.density_diffusion, c)
-                dm, px, py, pz = -dm, -px, -py, -pz
-            else:
-                dm, px, py, pz = mitigation_pair(dx, dy, dz, r2, prm.kid, Si, Sj, shifting,
-                                                 prm.density_diffusion, c)
-            fm += dm
-            fx += px
-            fy += py
-            fz += pz
-        mdot[i] += fm
-        force[i, 0] += fx
-        force[i, 1] += fy
-        force[i, 2] += fz
+    for c in prange(T):
+        for i in range(n):
+            for q in range(4):
+                fbuf[c, i, q] = 0.0
+        for i in range(c * n // T, (c + 1) * n // T):
+            Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J)
+            idi = ids[i]
+            ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
+            fm = fx = fy = fz = 0.0
+            for k in range(start[i], end[i]):
+                j = np.int64(nbr[k])
+                ghost = j >= n
+                if ids[j] <= idi and not ghost:
+                    continue        # the particle of the lower id evaluates the pair
+                dx, dy, dz, r2 = separation(x, i, j, box)
+                if not interacts(r2, H[i], H[j]):
+                    continue
+                Sj = mitigation_state(j, vol, H, h_inv, rho, v, B, grho, du, J)
+                cs = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
+                if ids[j] < idi:
+                    dm, px, py, pz = mitigation_pair(-dx, -dy, -dz, r2, prm.kid, Sj, Si,
+                                                     shifting, prm.density_diffusion, cs)
+                    dm, px, py, pz = -dm, -px, -py, -pz
+                else:
+                    dm, px, py, pz = mitigation_pair(dx, dy, dz, r2, prm.kid, Si, Sj, shifting,
+                                                     prm.density_diffusion, cs)
+                fm += dm
+                fx += px
+                fy += py
+                fz += pz
+                if ghost:
+                    continue
+                fbuf[c, j, 0] -= px
+                fbuf[c, j, 1] -= py
+                fbuf[c, j, 2] -= pz
+                fbuf[c, j, 3] -= dm
+            fbuf[c, i, 0] += fx
+            fbuf[c, i, 1] += fy
+            fbuf[c, i, 2] += fz
+            fbuf[c, i, 3] += fm
+    for i in prange(n):
+        sx = sy = sz = sm = 0.0
+        for c in range(T):
+            sx += fbuf[c, i, 0]
+            sy += fbuf[c, i, 1]
+            sz += fbuf[c, i, 2]
+            sm += fbuf[c, i, 3]
+        mdot[i] += sm
+        force[i, 0] += sx
+        force[i, 1] += sy
+        force[i, 2] += sz
         acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2],
                                                        m[i])
 
@@ -570,8 +598,8 @@ class CPUBackend(Backend):
         t0 = time.perf_counter()
         mitigation_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"],
                         f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"],
-                        f["du"], f["J"], f[mass], self.params, f["force"], f["mdot"],
-                        f["acc"])
+                        f["du"], f["J"], f[mass], self.params, self._fbuf, f["force"],
+                        f["mdot"], f["acc"])
         self.add_time("mitigation", time.perf_counter() - t0)
         self._stale("mitigation", velocity=velocity, mass=mass)
 

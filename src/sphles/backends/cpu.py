@@ -16,7 +16,7 @@ import numpy as np
 from numba import prange
 
 from .. import neighbours as nb
-from ..jit import loop
+from ..jit import loop, physics
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
 from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
@@ -108,6 +108,23 @@ FORCE_CHUNKS = 8
 FORCE_COLUMNS = 8
 
 
+@physics
+def clear_chunk(buf, c, columns):
+    """Zero the first ``columns`` columns of chunk c of a (chunks, N, columns) buffer."""
+    for i in range(buf.shape[1]):
+        for q in range(columns):
+            buf[c, i, q] = 0.0
+
+
+@physics
+def chunk_total(buf, i, q):
+    """sum_c buf[c, i, q] in chunk order (the same for any thread count)."""
+    s = 0.0
+    for c in range(buf.shape[0]):
+        s += buf[c, i, q]
+    return s
+
+
 @loop
 def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m,
                fce, prm, fbuf, vbuf, force, vsig, mdot, acc, closure, face_sum):
@@ -123,9 +140,8 @@ def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp,
     n = start.shape[0]
     T = fbuf.shape[0]
     for c in prange(T):
+        clear_chunk(fbuf, c, FORCE_COLUMNS)
         for i in range(n):
-            for q in range(FORCE_COLUMNS):
-                fbuf[c, i, q] = 0.0
             vbuf[c, i] = 0.0
         for i in range(c * n // T, (c + 1) * n // T):
             Si = face_state(i, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
@@ -182,20 +198,14 @@ def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp,
             fbuf[c, i, 7] += aa
             vbuf[c, i] = max(vbuf[c, i], vs)
     for i in prange(n):
-        sx = sy = sz = sm = ax = ay = az = aa = 0.0
         vm = 0.0
         for c in range(T):
-            sx += fbuf[c, i, 0]
-            sy += fbuf[c, i, 1]
-            sz += fbuf[c, i, 2]
-            sm += fbuf[c, i, 3]
-            ax += fbuf[c, i, 4]
-            ay += fbuf[c, i, 5]
-            az += fbuf[c, i, 6]
-            aa += fbuf[c, i, 7]
             vm = max(vm, vbuf[c, i])
-        store_forces(i, sm, sx, sy, sz, vm, (ax, ay, az), aa, m, force, mdot, vsig, acc,
-                     closure, face_sum)
+        store_forces(i, chunk_total(fbuf, i, 3), chunk_total(fbuf, i, 0),
+                     chunk_total(fbuf, i, 1), chunk_total(fbuf, i, 2), vm,
+                     (chunk_total(fbuf, i, 4), chunk_total(fbuf, i, 5),
+                      chunk_total(fbuf, i, 6)), chunk_total(fbuf, i, 7), m, force, mdot, vsig,
+                     acc, closure, face_sum)
 
 
 @loop
@@ -231,9 +241,7 @@ def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho
     T = fbuf.shape[0]
     shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
     for c in prange(T):
-        for i in range(n):
-            for q in range(4):
-                fbuf[c, i, q] = 0.0
+        clear_chunk(fbuf, c, 4)
         for i in range(c * n // T, (c + 1) * n // T):
             Si = mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J)
             idi = ids[i]
@@ -271,16 +279,10 @@ def mitigation_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho
             fbuf[c, i, 2] += fz
             fbuf[c, i, 3] += fm
     for i in prange(n):
-        sx = sy = sz = sm = 0.0
-        for c in range(T):
-            sx += fbuf[c, i, 0]
-            sy += fbuf[c, i, 1]
-            sz += fbuf[c, i, 2]
-            sm += fbuf[c, i, 3]
-        mdot[i] += sm
-        force[i, 0] += sx
-        force[i, 1] += sy
-        force[i, 2] += sz
+        mdot[i] += chunk_total(fbuf, i, 3)
+        force[i, 0] += chunk_total(fbuf, i, 0)
+        force[i, 1] += chunk_total(fbuf, i, 1)
+        force[i, 2] += chunk_total(fbuf, i, 2)
         acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2],
                                                        m[i])
 

@@ -12,7 +12,7 @@ from sphles.config import ConfigError
 from sphles.physics.mitigation import SHIFT_REMAP_DONOR as DONOR
 from sphles.physics.mitigation import SHIFT_REMAP_LINEAR as LINEAR
 from sphles.physics.mitigation import mitigation_pair
-from sphles.scheme import make_params, mass_exchange
+from sphles.schemes.wcmfm.scheme import make_params, mass_exchange
 from sphles.sfs import get_model
 
 from conftest import kinetic_energy

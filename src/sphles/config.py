@@ -109,6 +109,10 @@ SCHEMA: dict[str, dict[str, Option]] = {
                         lo_open=True, hi=10.0),
     },
     "scheme": {
+        "method": Option(str, "wcmfm", "the scheme: wcmfm (the paper's meshless finite-mass "
+                         "method, as GIZMO's MFM) or delta_plus_sph (weakly compressible SPH "
+                         "with density diffusion and particle shifting, Sun et al. 2017; "
+                         "docs/method.md section 7)", choices=("wcmfm", "delta_plus_sph")),
         "kernel": Option(str, "wendland_c4", "smoothing kernel",
                          choices=("cubic_spline", "quintic_spline", "wendland_c2",
                                   "wendland_c4", "wendland_c6")),
@@ -152,21 +156,28 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                    "above 1 the switch never gives full upwinding at a "
                                    "monotone face)",
                                    lo=0.0, lo_open=True, hi=10.0),
-        "flux_pressure": Option(str, "absolute", "pressure in the momentum flux: absolute "
-                                "(p*, as GIZMO) or relative (p* - p_ref: removes the force "
-                                "p_ref sum_j A_ij of faces that do not close; the same in the "
-                                "continuum)", choices=("absolute", "relative")),
-        "shifting": Option(str, "none", "particle shifting (noise mitigation beyond the "
-                           "paper; docs/method.md section 6c): none, lind (Fickian, Lind et al. "
-                           "2012), delta_plus (with the anti-clustering term, Sun et al. 2017) "
-                           "or closure (driven by the one-sided face-closure vector, sphles' "
-                           "own); particles then move with v + du and the faces carry the mass "
-                           "and momentum that the shift moves across them (ALE)",
-                           choices=("none", "lind", "delta_plus", "closure")),
+        "flux_pressure": Option(str, "auto", "pressure in the momentum flux: auto (the "
+                                "method's own: absolute for wcmfm, relative for "
+                                "delta_plus_sph), absolute (p*, as GIZMO) or relative (p* - "
+                                "p_ref: removes the force p_ref sum_j A_ij of faces that do "
+                                "not close, in delta_plus_sph p_ref sum_j grad W V_j; the same "
+                                "in the continuum)", choices=("auto", "absolute", "relative")),
+        "shifting": Option(str, "auto", "particle shifting: auto (the method's own: none for "
+                           "wcmfm, as the paper; delta_plus for delta_plus_sph), none, lind "
+                           "(Fickian, Lind et al. 2012), delta_plus (with the anti-clustering "
+                           "term, Sun et al. 2017) or closure (driven by the one-sided "
+                           "face-closure vector, sphles' own); in wcmfm (noise mitigation "
+                           "beyond the paper, docs/method.md section 6c) particles then move "
+                           "with v + du and the faces carry the mass and momentum that the "
+                           "shift moves across them (ALE); delta_plus_sph takes none or "
+                           "delta_plus (section 7)",
+                           choices=("auto", "none", "lind", "delta_plus", "closure")),
         "shifting_coefficient": Option(float, -1.0, "A of du = -A H U_ref g (g the law's "
                                        "concentration gradient); negative: the law's default "
-                                       "(lind 0.5, delta_plus 0.25, closure 0.25: the largest stable on a "
-                                       "jittered lattice, docs/noise_mitigation.md)",
+                                       "(wcmfm: lind 0.5, delta_plus 0.25, closure 0.25, the "
+                                       "largest stable on a jittered lattice, "
+                                       "docs/noise_mitigation.md; delta_plus_sph: 2, Sun et "
+                                       "al. 2017)",
                                        hi=100.0),
         "shifting_velocity": Option(float, -1.0, "U_ref of the shifting velocity; negative: "
                                     "case.velocity", hi=1e6),
@@ -175,10 +186,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                  "at the face midpoint, second order) or donor (its particle "
                                  "values, first order: more dissipative)",
                                  choices=("linear", "donor")),
-        "density_diffusion": Option(float, 0.0, "delta of the density-diffusion mass exchange "
-                                    "(Molteni & Colagrossi 2009, Antuono et al. 2010 with the "
-                                    "gradient correction: a linear density is not diffused; "
-                                    "0.1 in the literature; 0 = off, the paper)", lo=0.0,
+        "density_diffusion": Option(float, -1.0, "delta of the density diffusion (Molteni & "
+                                    "Colagrossi 2009, Antuono et al. 2010 with the gradient "
+                                    "correction: a linear density is not diffused; 0.1 in the "
+                                    "literature; 0 = off); negative: the method's default "
+                                    "(wcmfm: 0, the paper; delta_plus_sph: 0.1). In wcmfm "
+                                    "a mass exchange over the faces", lo=-1.0,
                                     hi=10.0),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "
@@ -351,7 +364,18 @@ def _cross_checks(cfg: Config):
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
     from .sfs import load_plugin, model_names
-    if cfg.scheme.shifting != "none" and cfg.scheme.frame == "eulerian":
+    sc = cfg.scheme
+    if sc.method == "delta_plus_sph":
+        if sc.shifting not in ("auto", "none", "delta_plus"):
+            raise ConfigError(f"scheme.shifting = {sc.shifting!r}: delta_plus_sph takes "
+                              "'auto', 'none' or 'delta_plus'")
+        if sc.frame != "lagrangian":
+            raise ConfigError(f"scheme.frame = {sc.frame!r}: delta_plus_sph is Lagrangian")
+        if cfg.run.backend != "cpu":
+            raise ConfigError(f"run.backend = {cfg.run.backend!r}: delta_plus_sph runs on "
+                              "the cpu backend (and under MPI); its CUDA kernels are not "
+                              "written yet")
+    elif cfg.scheme.shifting not in ("auto", "none") and cfg.scheme.frame == "eulerian":
         raise ConfigError(f"scheme.shifting = {cfg.scheme.shifting!r} needs scheme.frame = "
                           "\"lagrangian\": particles of the Eulerian frame do not move")
     if cfg.sfs.plugin:

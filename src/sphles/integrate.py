@@ -1,9 +1,10 @@
-"""The simulation driver: kick-drift-kick stepping over a backend (docs/method.md section 6).
+"""The simulation driver: steps a scheme over a backend (docs/method.md section 6).
 
-The driver is generic: it holds no particle arrays of its own and asks its backend
-(``run.backend``: ``cpu`` or ``cuda``, see :mod:`sphles.backends.base`) for neighbour upkeep,
-the passes of the scheme, the kicks and drifts, and one reduction per step.  Usable from a
-notebook::
+The driver is generic: it holds no particle arrays of its own; the scheme
+(``[scheme] method``, :mod:`sphles.schemes`) says which fields exist and in which order its
+passes and kicks run, and the backend (``run.backend``: ``cpu`` or ``cuda``, see
+:mod:`sphles.backends.base`) runs them, with neighbour upkeep and one reduction per step.
+Usable from a notebook::
 
     from sphles import load_config, Simulation
     sim = Simulation(load_config("examples/taylor_green_paper.toml", ["case.n=16"]))
@@ -18,10 +19,7 @@ from .backends.base import NeighbourRadiusError
 from .cases import make_initial_state, particle_count
 from .config import Config, ConfigError
 from .parallel import threads_per_rank, world
-from .physics.flux import FRAME_EULERIAN
-from .physics.mitigation import SHIFT_NONE
-from .scheme import (CHECKPOINT_FIELDS, fields_with_role, lattice_smoothing_length,
-                     make_params, mass_exchange, mitigation_active)
+from .schemes import get_scheme, lattice_smoothing_length
 from .sfs import get_model
 from .state import DTYPES, ParticleState
 
@@ -34,7 +32,7 @@ class SimulationError(RuntimeError):
 
 
 class Simulation:
-    """WCMFM on periodic particles (docs/method.md sections 1-6).
+    """A scheme (WCMFM or delta+-SPH) on periodic particles (docs/method.md).
 
     Attributes: ``state`` (positions, velocities, masses, H, ids; host arrays), ``t``,
     ``step_count``, ``dt`` (the next step), ``acc`` (accelerations), ``fields`` (per-particle
@@ -60,22 +58,19 @@ class Simulation:
         else:
             st = make_initial_state(cfg) if state is None else state
         self.box = np.asarray(st.box, dtype=np.float64)
+        self.scheme = scheme = get_scheme(cfg.scheme.method)
         self.sfs_model = get_model(cfg.sfs.model)
-        self.params = make_params(cfg, self.sfs_model)
+        self.params = scheme.make_params(cfg, self.sfs_model)
         self.kid = self.params.kid
-        self.eulerian = self.params.frame == FRAME_EULERIAN
-        # particles exchange mass (Eulerian frame, shifting, density diffusion): the
-        # integrator kicks m and P = m v (docs/method.md sections 6b, 6c)
-        self.conservative = mass_exchange(self.params)
-        self.shifting = self.params.shift_law != SHIFT_NONE
-        self.mitigation = mitigation_active(self.params)
         sfs_fn = (None if self.sfs_model is None or cfg.sfs.filter_width == 0.0
                   else self.sfs_model.function)
         H = st.H
         n_total = st.n if _n_total is None else int(_n_total)
         if not np.all(H > 0):
-            H = np.full(st.n, lattice_smoothing_length(self.box, n_total, self.params.n_ngb))
+            H = np.full(st.n, lattice_smoothing_length(self.box, n_total, cfg.scheme.n_ngb))
         arrays = {"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids}
+        if scheme.initial_fields is not None and _restore is None:
+            arrays.update(scheme.initial_fields(cfg, st, n_total, self.box))
         if comm.parallel:
             if cfg.run.backend == "cuda":
                 from .backends.distributed_cuda import DistributedCUDABackend as cls
@@ -88,12 +83,12 @@ class Simulation:
             self.backend = cls(
                 self.params, self.box, n_local, self.dtype, cfg.scheme.neighbour_skin,
                 sfs_function=sfs_fn, threads=threads_per_rank(cfg.run.threads, comm),
-                comm=comm, n_total=n_total)
+                comm=comm, n_total=n_total, scheme=scheme)
         else:
             cls = backend_class(cfg.run.backend)
             self.backend = cls(self.params, self.box, st.n, self.dtype,
                                cfg.scheme.neighbour_skin, sfs_function=sfs_fn,
-                               threads=cfg.run.threads)
+                               threads=cfg.run.threads, scheme=scheme)
         self.backend.upload(arrays)
         self.t = float(t0)
         self.step_count = 0
@@ -135,7 +130,8 @@ class Simulation:
 
     @property
     def fields(self) -> dict:
-        return dict(zip(FIELD_VIEW, self.host(*FIELD_VIEW)))
+        names = [k for k in FIELD_VIEW if self.scheme.has_field(k)]
+        return dict(zip(names, self.host(*names)))
 
     @property
     def acc(self):
@@ -171,8 +167,9 @@ class Simulation:
         """Everything needed to continue bit for bit: the conserved and carried fields in
         their current order, the clock, and the backend's neighbour build state (empty for
         a backend that keeps none; another backend then builds afresh)."""
-        out = dict(zip(CHECKPOINT_FIELDS, self.host(*CHECKPOINT_FIELDS)))
-        out.update({"box": self.box, "t": self.t, "step_count": self.step_count,
+        names = self.scheme.checkpoint_fields
+        out = dict(zip(names, self.host(*names)))
+        out.update({"fields": names, "box": self.box, "t": self.t, "step_count": self.step_count,
                     "dt": self.dt, "last_dt": self.last_dt, "backend": self.backend.name,
                     "n_total": self.n})
         out.update(self.backend.neighbour_state())
@@ -189,51 +186,54 @@ class Simulation:
     def _restore(self, ck):
         # the carried fields other than H (which travels with the state); a field that an
         # older checkpoint lacks keeps its allocation value
-        self.backend.upload({k: np.asarray(ck[k]) for k in fields_with_role("carried")
-                             if k != "H" and k in ck})
+        self.backend.upload({k: np.asarray(ck[k]) for k in self.scheme.checkpoint_fields
+                             if k not in ("x", "v", "m", "H", "ids") and k in ck})
         self.t = float(ck["t"])
         self.step_count = int(ck["step_count"])
         self.dt = float(ck["dt"])
         self.last_dt = float(ck["last_dt"])
         same = ck.get("backend", "cpu") == self.backend.name
-        self._neighbour_call(self.backend.restore_neighbours, ck if same else {})
+        self.neighbour_call(self.backend.restore_neighbours, ck if same else {})
         self.backend.list_builds = int(ck.get("list_builds", 0))
 
-    # -- the scheme ------------------------------------------------------------------------------
-    def _neighbour_call(self, fn, *args):
+    # -- what a scheme's evaluate and step call ------------------------------------------------
+    def neighbour_call(self, fn, *args):
         try:
             return fn(*args)
         except NeighbourRadiusError as e:
             raise SimulationError(str(e)) from None
 
-    def _neighbours(self, force=False):
-        self._neighbour_call(self.backend.update_neighbours, force)
+    def update_neighbours(self, force=False):
+        """The backend's neighbour upkeep (rebuild where the particles moved too far)."""
+        self.neighbour_call(self.backend.update_neighbours, force)
 
-    def evaluate(self, velocity="v", mass="m", dt=0.0):
-        """Recompute H, densities, gradients, eddy viscosities and rates at the current
-        positions with the named velocity and mass fields (v or v_pred, m or m_pred); dt is
-        the step the rates are for (0 at the start: no step yet)."""
-        be = self.backend
-        bad = self._neighbour_call(be.solve_density)
+    _neighbours = update_neighbours
+
+    def check_density_solve(self, bad):
         if bad:
             raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
                                   f"length solve did not converge for {bad} particles")
-        be.volumes(mass)
-        be.gradients(velocity)
-        if be.sfs_function is not None:    # without a model eta_SFS stays 0 (allocation)
-            be.eddy_viscosity()
-            problem = be.eddy_viscosity_problem()
-            if problem is not None:
-                pid, value = problem
-                raise SimulationError(
-                    f"t = {self.t:.6g}, step {self.step_count}: non-finite or negative eddy "
-                    f"viscosity {value!r} from SFS model {self.cfg.sfs.model!r} at particle "
-                    f"id {pid}")
-        be.forces(velocity, mass, dt)
-        if self.shifting:
-            be.shifting()
-        if self.mitigation:
-            be.mitigation(velocity, mass)
+
+    def eddy_viscosity(self):
+        """eta_SFS of the run's model (nothing without one: eta_SFS stays 0 from allocation),
+        with a clear error where the model returns a non-finite or negative value."""
+        be = self.backend
+        if be.sfs_function is None:
+            return
+        be.eddy_viscosity()
+        problem = be.eddy_viscosity_problem()
+        if problem is not None:
+            pid, value = problem
+            raise SimulationError(
+                f"t = {self.t:.6g}, step {self.step_count}: non-finite or negative eddy "
+                f"viscosity {value!r} from SFS model {self.cfg.sfs.model!r} at particle "
+                f"id {pid}")
+
+    def evaluate(self, velocity="v", mass="m", dt=0.0):
+        """Recompute everything the next step needs at the current positions with the named
+        velocity and mass fields (the scheme's ``evaluate``); dt is the step the rates are
+        for (0 at the start: no step yet)."""
+        self.scheme.evaluate(self, velocity, mass, dt)
         self._invalidate()
 
     def _summarise(self):
@@ -245,34 +245,11 @@ class Simulation:
         return self.summary["dt_min"]
 
     def step(self, dt: float | None = None):
-        """One kick-drift-kick step (docs/method.md section 6) of length ``dt`` (default:
-        the Courant step)."""
+        """One step of the scheme (docs/method.md section 6) of length ``dt`` (default: the
+        Courant step)."""
         if dt is None:
             dt = self.dt
-        be = self.backend
-        half = 0.5 * dt
-        if self.eulerian:
-            # Fixed particles (paper App. A): kick-kick on m and P = m v, rates evaluated at
-            # the predicted state.
-            be.eulerian_predict(dt)
-            self.evaluate("v_pred", "m_pred", dt)
-            be.eulerian_correct(dt)
-        elif self.conservative:
-            # Lagrangian (ALE with shifting) with mass exchange: kick-drift-kick on m and
-            # P = m v, the particles drifting with v + du after the first half kick
-            be.conservative_kick(half)
-            be.ale_drift(dt)
-            self._neighbours()
-            be.conservative_kick(half, out=("m_pred", "v_pred"))
-            self.evaluate("v_pred", "m_pred", dt)
-            be.conservative_kick(half)
-        else:
-            be.kick(half)
-            be.drift(dt)
-            self._neighbours()
-            be.kick(half, out="v_pred")
-            self.evaluate("v_pred", dt=dt)
-            be.kick(half)
+        self.scheme.step(self, dt)
         self._invalidate()
         self.t += dt
         self.step_count += 1

@@ -1,6 +1,6 @@
 """What every backend offers the driver (``integrate.Simulation``).
 
-A backend owns the particle fields (``scheme.FIELDS``) where it computes on them (host
+A backend owns the particle fields of its scheme (``scheme.fields``) where it computes on them (host
 memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
 
 - data: ``upload(arrays)``, ``to_host(names)`` (host copies for output), ``array_bytes()``;
@@ -12,14 +12,17 @@ memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
   ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass, dt)``;
 - integrator: ``kick(h, out)``, ``drift(dt)``, ``eulerian_predict(dt)``,
   ``eulerian_correct(dt)``;
-- reductions: ``summary()`` (sums, minima and maxima of ``scheme.SERIES_*``: the series row,
+- generic passes (a pass with ``functions``, :class:`sphles.schemes.base.Pass`):
+  ``run_pass(name, velocity="v", mass="m")``; ``advance(out, base, rate=None, h=0)``
+  (out = base + rate h, or a copy of base);
+- reductions: ``summary()`` (sums, minima and maxima of ``schemes.SERIES_*``: the series row,
   the time step and the state checks, without copying fields to the host).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..scheme import SERIES_MAXS, SERIES_MINS, SERIES_SUMS
+from ..schemes import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, get_scheme
 
 
 class NeighbourRadiusError(RuntimeError):
@@ -34,7 +37,9 @@ class NeighbourRadiusError(RuntimeError):
 class Backend:
     name = "base"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None):
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, scheme=None):
+        #: the scheme whose fields the backend holds and whose passes it runs
+        self.scheme = scheme if scheme is not None else get_scheme("wcmfm")
         self.params = params
         self.box_array = np.asarray(box, dtype=np.float64)
         self.box = tuple(float(b) for b in self.box_array)

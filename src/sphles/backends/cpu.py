@@ -16,23 +16,23 @@ import numpy as np
 from numba import prange
 
 from .. import neighbours as nb
-from ..jit import loop, physics
+from ..jit import FASTMATH, loop, physics
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
-from ..physics.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
-                              conservative_kick, density_pair, displacement_squared, drift,
-                              eulerian_correct,
-                              eulerian_predict, face_state, filter_width, force_finish,
-                              force_pair, gradient_fields, gradient_finish, gradient_init,
-                              gradient_pair, interacts, kick, particle_timestep,
-                              particle_volume, row3, row6, row9, separation, store_forces,
-                              store_gradients, store_row1_row3, summary_terms)
+from ..physics.passes import (conservative_kick, displacement_squared, drift, filter_width,
+                              interacts, kick, particle_timestep, row3, row6, row9, separation,
+                              store_row1_row3, summary_terms)
+from ..schemes.wcmfm.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
+                                    density_pair, eulerian_correct, eulerian_predict,
+                                    face_state, force_finish, force_pair, gradient_fields,
+                                    gradient_finish, gradient_init, gradient_pair,
+                                    particle_volume, store_forces, store_gradients)
 from ..physics.eos import sound_speed
 from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
                                   closure_gradient, mitigation_pair, mitigation_state,
                                   shift_init, shift_pair, shift_reference_weight_inv,
                                   shift_velocity)
-from ..scheme import FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS, with_step
+from ..schemes import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, with_step
 from .base import Backend, NeighbourRadiusError
 
 
@@ -360,6 +360,39 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
                 maxs[c, q] = max(maxs[c, q], hi[q])
 
 
+# -- the generic loops of a scheme's passes (schemes.base.Pass.functions) ----------------------
+_GENERIC = {}
+
+
+def pair_pass_loop(init, pair, finish):
+    """The compiled gather loop of a generic pair pass (one per pass, cached): for every owned
+    particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's outputs."""
+    key = (init, pair, finish)
+    if key not in _GENERIC:
+        def run(x, box, start, end, nbr, ins, outs, prm):
+            for p in prange(start.shape[0]):
+                i = np.int64(p)         # signed: the pair functions mix i and j
+                acc = init(ins, i, prm)
+                for k in range(start[i], end[i]):
+                    j = np.int64(nbr[k])
+                    dx, dy, dz, r2 = separation(x, i, j, box)
+                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm)
+                finish(acc, ins, outs, i, prm)
+        _GENERIC[key] = numba.njit(parallel=True, fastmath=FASTMATH, error_model="numpy")(run)
+    return _GENERIC[key]
+
+
+def particle_pass_loop(finish):
+    """The compiled loop of a generic particle pass: ``finish(None, ins, outs, i, prm)``."""
+    if finish not in _GENERIC:
+        def run(n, ins, outs, prm):
+            for i in prange(n):
+                finish(None, ins, outs, i, prm)
+        _GENERIC[finish] = numba.njit(parallel=True, fastmath=FASTMATH,
+                                      error_model="numpy")(run)
+    return _GENERIC[finish]
+
+
 @loop
 def max_displacement(x, x_built, box):
     """Largest minimum-image distance |x_i - x_built,i| since the list was built."""
@@ -430,12 +463,12 @@ class CPUBackend(Backend):
 
     name = "cpu"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0):
-        super().__init__(params, box, n, dtype, skin, sfs_function)
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, scheme=None):
+        super().__init__(params, box, n, dtype, skin, sfs_function, scheme)
         numba.set_num_threads(min(threads or numba.config.NUMBA_NUM_THREADS,
                                   numba.config.NUMBA_NUM_THREADS))
         self.f = {f.name: np.full(f.shape(n), f.initial or 0,
-                                  np.int64 if f.kind == "int" else dtype) for f in FIELDS}
+                                  np.int64 if f.kind == "int" else dtype) for f in self.scheme.fields}
         self.n_own = self.n
         self._fbuf = np.zeros((FORCE_CHUNKS, n, FORCE_COLUMNS), dtype)
         self._vbuf = np.zeros((FORCE_CHUNKS, n), dtype)
@@ -480,7 +513,7 @@ class CPUBackend(Backend):
         cell: the order is a function of the positions alone, as on every rank count."""
         x = self.f["x"]
         order = morton_order(x, self.f["ids"], self.box_array, hmax)[0]
-        for k in SORTED_FIELDS:
+        for k in self.scheme.sorted_fields:
             self.f[k] = np.ascontiguousarray(self.f[k][order])
 
     def _build(self, R):
@@ -604,6 +637,33 @@ class CPUBackend(Backend):
                         f["mdot"], f["acc"])
         self.add_time("mitigation", time.perf_counter() - t0)
         self._stale("mitigation", velocity=velocity, mass=mass)
+
+    def run_pass(self, name, velocity="v", mass="m"):
+        """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
+        p = self.scheme.pass_named(name)
+        self._refresh(name, velocity=velocity, mass=mass)
+        sub = {"velocity": velocity, "mass": mass}
+        ins = tuple(self.f[sub.get(k, k)] for k in p.reads)
+        outs = tuple(self.f[sub.get(k, k)] for k in p.writes)
+        t0 = time.perf_counter()
+        if p.pair:
+            nl = self.neighbours
+            pair_pass_loop(*p.functions)(self.f["x"], self.box, nl.start, nl.end, nl.nbr, ins,
+                                         outs, self.params)
+            self.pair_count = nl.entries
+        else:
+            particle_pass_loop(p.functions[2])(self.n_own, ins, outs, self.params)
+        self.add_time(name, time.perf_counter() - t0)
+        self._stale(name, velocity=velocity, mass=mass)
+
+    def advance(self, out, base, rate=None, h=0.0):
+        """out = base + rate h (owned particles; a field evolved by its rate), or a copy of
+        base without a rate."""
+        if rate is None:
+            self.own(out)[...] = self.own(base)
+        else:
+            np.add(self.own(base), self.own(rate) * h, out=self.own(out))
+        self._stale(None, names=(out,))
 
     # -- integrator (owned particles only) ------------------------------------------------------
     def kick(self, h, out="v"):

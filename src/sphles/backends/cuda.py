@@ -39,18 +39,18 @@ from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
                                   closure_gradient, mitigation_pair, mitigation_state,
                                   shift_init, shift_pair, shift_reference_weight_inv,
                                   shift_velocity)
-from ..physics.passes import (H_CONVERGED, H_ITERATE, conservative_kick, density_finish,
-                              density_init, density_pair, displacement_squared, drift,
-                              eulerian_correct, eulerian_predict, face_state, filter_width,
-                              force_finish,
-                              force_pair, gradient_fields, gradient_finish, gradient_init,
-                              gradient_pair, interacts, kick, particle_timestep,
-                              particle_volume, row3, row9, separation, store_forces,
-                              store_gradients, store_row1_row3, summary_terms)
+from ..physics.passes import (conservative_kick, displacement_squared, drift, filter_width,
+                              interacts, kick, particle_timestep, row3, row9, separation,
+                              store_row1_row3, summary_terms)
+from ..schemes.wcmfm.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
+                                    density_pair, eulerian_correct, eulerian_predict,
+                                    face_state, force_finish, force_pair, gradient_fields,
+                                    gradient_finish, gradient_init, gradient_pair,
+                                    particle_volume, store_forces, store_gradients)
 from ..physics.eos import sound_speed
 from ..physics.flux import FRAME_EULERIAN
-from ..scheme import (FIELDS, SERIES_MAXS, SERIES_MINS, SERIES_SUMS, SORTED_FIELDS,
-                      fields_with_role, mass_exchange, real_params, with_step)
+from ..schemes import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, real_params, with_step
+from ..schemes.wcmfm.scheme import SchemeParams, mass_exchange
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -67,7 +67,6 @@ REDUCE_BLOCKS = 2 if SIMULATOR else 256
 SCAN_TPB = 32 if SIMULATOR else 256
 SCAN_CHUNK = 4 * SCAN_TPB
 N_SUMS, N_MINS, N_MAXS = len(SERIES_SUMS), len(SERIES_MINS), len(SERIES_MAXS)
-SCRATCH_FIELDS = fields_with_role("scratch")
 
 if SIMULATOR:
     def raw(a):
@@ -633,7 +632,6 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
 
 # -- declared argument types ------------------------------------------------------------------
 def _prm_type(real=np.float64):
-    from ..scheme import SchemeParams
     sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
                           s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0,
                           p_ref=1.0, c_s=1.0, eta=1.0,
@@ -748,8 +746,8 @@ class CUDABackend(Backend):
 
     name = "cuda"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0):
-        super().__init__(params, box, n, dtype, skin, sfs_function)
+    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, scheme=None):
+        super().__init__(params, box, n, dtype, skin, sfs_function, scheme)
         # kernel arguments in the run's precision (kind_types): box, the record, scalars
         self.box = tuple(self._real(b) for b in self.box_array)
         self.kernel_params = real_params(params, self._real)
@@ -775,7 +773,8 @@ class CUDABackend(Backend):
         self.n = int(n)
         eulerian_only = {"m_half", "P_half"}
         self.f = {}
-        for fd in FIELDS:
+        fields = self.scheme.fields
+        for fd in fields:
             if fd.name in eulerian_only and self.params.frame != FRAME_EULERIAN:
                 continue
             if fd.name == "m_pred" and not mass_exchange(self.params):
@@ -783,7 +782,7 @@ class CUDABackend(Backend):
             dt = np.int64 if fd.kind == "int" else self.dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
         # fields that may be read before they are written start from their declared value
-        CUDABackend.upload(self, {fd.name: np.full(fd.shape(n), fd.initial) for fd in FIELDS
+        CUDABackend.upload(self, {fd.name: np.full(fd.shape(n), fd.initial) for fd in fields
                                   if fd.initial is not None and fd.name in self.f})
         self.owned = cuda.to_device(np.asarray(owned, np.int32))
         self.cell_flat = cuda.device_array(n, np.int32)
@@ -907,9 +906,10 @@ class CUDABackend(Backend):
         cursor = cuda.to_device(np.zeros(ncells, np.int32))
         self._launch("scatter", self.n, self.key, start, cursor, self.perm)
         self._launch("sort_cells", ncells, start, self.perm)
-        # Besides the fields that travel with a particle (SORTED_FIELDS), the integrator's
+        # Besides the fields that travel with a particle (scheme.sorted_fields), the integrator's
         # scratch: a rebuild inside the H solve happens after the predicted state was formed.
-        for name in SORTED_FIELDS + tuple(k for k in SCRATCH_FIELDS if k in self.f):
+        scratch = self.scheme.with_role("scratch")
+        for name in self.scheme.sorted_fields + tuple(k for k in scratch if k in self.f):
             self.f[name] = self._permute(self.f[name])
         self.cell_flat = self._permute(self.cell_flat)
         self.key = self._permute(self.key)

@@ -7,7 +7,7 @@ Each rank owns a contiguous range of the cells along the Morton curve of the nei
 1. the global search radius fixes the cell grid; every rank histograms its particles over
    Morton buckets, the histograms are summed and cut into ``size`` ranges of equal count;
 2. particles migrate to the rank owning their cell (every field that is not recomputed by
-   the evaluation travels: ``MIGRATED_FIELDS``), and are sorted along the curve, by id
+   the evaluation travels: ``migrated_fields``), and are sorted along the curve, by id
    within a cell (the same order a single process uses);
 3. every particle whose cell is within the search reach of another rank's cell is sent to
    that rank as a ghost (positions, ids, search radii); the ghost set is fixed until the
@@ -31,15 +31,16 @@ import time
 import numpy as np
 
 from .. import neighbours as nb
-from ..scheme import FIELDS, PASSES, fields_with_role
 from .base import NeighbourRadiusError
 from .cpu import FORCE_CHUNKS, FORCE_COLUMNS, CPUBackend, morton_order
 
-#: Fields carried to a particle's new rank: all but those every evaluation recomputes.
-MIGRATED_FIELDS = fields_with_role("conserved", "carried", "scratch")
+def migrated_fields(scheme):
+    """Fields carried to a particle's new rank: all but those every evaluation recomputes."""
+    return scheme.with_role("conserved", "carried", "scratch")
+
+
 #: At most 2^BUCKET_BITS Morton buckets in the load-balancing histogram.
 BUCKET_BITS = 20
-_PASS = {p.name: p for p in PASSES}
 
 
 def neighbour_cells(cells, ncell, reach):
@@ -165,7 +166,7 @@ class HaloExchange:
         gR, _ = self.comm.exchange(moved["R"][s], self._send_counts)
         self.build_bytes += (moved["x"].itemsize * 4 + 8) * len(s)
         self.n_ghost = len(gx)
-        self._stale_names = {fd.name for fd in FIELDS} - {"x", "ids"}
+        self._stale_names = {fd.name for fd in self.scheme.fields} - {"x", "ids"}
         return layout, moved, gx, gids, gR
 
     @staticmethod
@@ -175,7 +176,8 @@ class HaloExchange:
 
     def _refresh(self, pass_name, velocity="v", mass="m"):
         """Bring the ghosts' copies of what ``pass_name`` reads of neighbours up to date."""
-        names = [k for k in self._names(_PASS[pass_name].neighbour_reads, velocity, mass)
+        names = [k for k in self._names(self.scheme.pass_named(pass_name).neighbour_reads,
+                                        velocity, mass)
                  if k in self._stale_names]
         if not names:
             return
@@ -190,7 +192,8 @@ class HaloExchange:
 
     def _stale(self, pass_name, velocity="v", mass="m", names=()):
         if pass_name is not None:
-            names = tuple(names) + tuple(self._names(_PASS[pass_name].writes, velocity, mass))
+            names = tuple(names) + tuple(self._names(self.scheme.pass_named(pass_name).writes,
+                                                     velocity, mass))
         self._stale_names.update(names)
 
 
@@ -215,8 +218,8 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
     name = "cpu"
 
     def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
-                 n_total=None):
-        CPUBackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads)
+                 n_total=None, scheme=None):
+        CPUBackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads, scheme)
         self._init_halo(comm, n_total)
         self.n_own = int(n)
         self.n = int(n_total)
@@ -238,13 +241,14 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
         the owned particles; ``carry``: more per-particle arrays to migrate (returned)."""
         t0 = time.perf_counter()
         o = self.n_own
-        arrays = {k: self.f[k][:o] for k in MIGRATED_FIELDS if k not in ("x", "ids")}
+        arrays = {k: self.f[k][:o] for k in migrated_fields(self.scheme)
+                  if k not in ("x", "ids")}
         arrays.update(carry or {})
         layout, moved, gx, gids, gR = self._decompose(R, self.f["x"][:o], self.f["ids"][:o],
                                                       arrays)
         o, g = len(moved["x"]), self.n_ghost
         f = {}
-        for fd in FIELDS:
+        for fd in self.scheme.fields:
             a = np.full(fd.shape(o + g), fd.initial or 0,
                         np.int64 if fd.kind == "int" else self.dtype)
             if fd.name in moved:

@@ -17,7 +17,7 @@ import numpy as np
 from numba import cuda
 
 from .cuda import CUDABackend
-from .distributed import MIGRATED_FIELDS, HaloExchange, pack_columns, unpack_columns
+from .distributed import HaloExchange, migrated_fields, pack_columns, unpack_columns
 
 
 def select_device():
@@ -38,9 +38,9 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
     name = "cuda"
 
     def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
-                 n_total=None):
+                 n_total=None, scheme=None):
         select_device()
-        CUDABackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads)
+        CUDABackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads, scheme)
         self._init_halo(comm, n_total)
         self.n_own = int(n)
         self._own_pos = np.arange(n)            # device row of each owned particle
@@ -71,7 +71,7 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
         """Migrate, receive ghosts, upload and sort on the device for search radius R (the
         same on every rank); ``carry``: more owned per-particle arrays to migrate."""
         R = self.comm.max(float(R))
-        names = [k for k in MIGRATED_FIELDS if k in self.f]
+        names = [k for k in migrated_fields(self.scheme) if k in self.f]
         host = self.to_host(names)
         arrays = {k: host[k] for k in names if k not in ("x", "ids")}
         arrays.update(carry or {})

@@ -10,7 +10,6 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..scheme import CHECKPOINT_FIELDS
 from .atomic import atomic_path
 from .gather import SERIAL, gather_chunks, rank_offset
 from .snapshots import SnapshotError
@@ -21,6 +20,8 @@ FORMAT = "sphles-checkpoint-1"
 OPTIONAL_ARRAYS = ("R", "x_built")
 #: Checkpointed fields that older checkpoints lack.
 LATER_FIELDS = ("ngb_factor",)
+#: The fields of checkpoints written before the scheme named them (all WCMFM's).
+WCMFM_FIELDS = ("x", "v", "m", "ids", "H", "acc", "force", "mdot", "du", "ngb_factor")
 SCALARS = ("t", "step_count", "dt", "last_dt", "list_builds")
 
 
@@ -29,7 +30,8 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
     """Write ``Simulation.checkpoint_state()`` plus the runner's bookkeeping atomically
     (collective under MPI: each rank passes its particles, in rank order in the file)."""
     n_local = len(sim_state["x"])
-    arrays = {k: np.asarray(sim_state[k]) for k in CHECKPOINT_FIELDS + OPTIONAL_ARRAYS
+    fields = tuple(sim_state.get("fields", WCMFM_FIELDS))
+    arrays = {k: np.asarray(sim_state[k]) for k in fields + OPTIONAL_ARRAYS
               if sim_state.get(k) is not None}
     # the build state of a backend may be one value (the CUDA grid's radius): written whole
     whole = {k: a for k, a in arrays.items() if a.ndim == 0 or a.shape[0] != n_local}
@@ -46,6 +48,7 @@ def write_checkpoint(path, sim_state: dict, runner_state: dict, config_toml: str
             h.attrs["runner"] = json.dumps(runner_state)
             h.attrs["backend"] = sim_state.get("backend", "cpu")
             h.attrs["ranks"] = comm.size
+            h.attrs["fields"] = json.dumps(list(fields))
             for k in SCALARS:
                 h.attrs[k] = sim_state[k]
             h["box"] = np.asarray(sim_state["box"])
@@ -81,7 +84,9 @@ def read_checkpoint(path, part=(0, 1)):
             # their allocation value
             n = h["x"].shape[0]
             a, b = n * rank // size, n * (rank + 1) // size
-            st = {k: h[k][a:b] for k in CHECKPOINT_FIELDS if k in h or k not in LATER_FIELDS}
+            fields = (json.loads(h.attrs["fields"]) if "fields" in h.attrs
+                      else WCMFM_FIELDS)
+            st = {k: h[k][a:b] for k in fields if k in h or k not in LATER_FIELDS}
             st["box"] = h["box"][()]
             st.update({k: h[k][a:b] if h[k].shape[0] == n else h[k][()]
                        for k in OPTIONAL_ARRAYS if k in h})

@@ -5,7 +5,7 @@ MassTable, NumFilesPerSnapshot, Redshift, Flag_DoublePrecision, plus sphles' own
 (BoxLengths for non-cubic boxes, Step).  ``PartType0`` datasets: Coordinates, Velocities,
 Masses, Density, SmoothingLength (the kernel support radius H, as in GIZMO), ParticleIDs,
 Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient:
-every field of the scheme's registry (``scheme.FIELDS``) that names a dataset.  Particles are
+every field of the run's scheme (``scheme.fields``) that names a dataset.  Particles are
 written in ParticleIDs order; a run on several MPI ranks writes the same file (rank 0, in
 gathered chunks: :mod:`sphles.io.gather`).
 """
@@ -14,7 +14,6 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..scheme import FIELDS
 from .atomic import atomic_path
 from .gather import gather_chunks, id_rows
 
@@ -29,7 +28,8 @@ def write_snapshot(path, sim):
     """Write the simulation's current state to ``path`` atomically (collective under MPI:
     every rank calls it, rank 0 writes)."""
     comm = sim.comm
-    names = [fd.name for fd in FIELDS if fd.snapshot is not None]
+    shown = sim.scheme.snapshot_fields
+    names = [fd.name for fd in shown]
     arrays = dict(zip(names, sim.host(*names)))
     rows, n = id_rows(comm, arrays["ids"])
     if comm.rank != 0:
@@ -52,7 +52,6 @@ def write_snapshot(path, sim):
             hd.attrs["Flag_DoublePrecision"] = int(arrays["x"].dtype == np.float64)
             hd.attrs["Step"] = int(sim.step_count)
             g = h.create_group("PartType0")
-            shown = [fd for fd in FIELDS if fd.snapshot is not None]
             for fd in shown:
                 a = arrays[fd.name]
                 shape = (n, 3, 3) if fd.components == 9 else (n,) + a.shape[1:]

@@ -202,3 +202,12 @@ def neighbour_factor(kappa, fce):
     if fce > FCE_MORE_NEIGHBOURS:
         f = max(f, fce / FCE_MORE_NEIGHBOURS)
     return min(f, 2.0)
+
+
+@physics
+def mls_apply(B, s):
+    """B s for the symmetric 6-tuple B: grad f = B sum_j W x_ij (f_j - f_i) (Hopkins 2015,
+    eq. 7)."""
+    return (B[0] * s[0] + B[1] * s[1] + B[2] * s[2],
+            B[1] * s[0] + B[3] * s[1] + B[4] * s[2],
+            B[2] * s[0] + B[4] * s[1] + B[5] * s[2])

@@ -1,54 +1,20 @@
-"""The WCMFM scheme as a unit: its fields, its passes and its parameters.
+"""WCMFM as a unit: its fields, its passes, its parameters, its evaluation and step
+(docs/method.md sections 1-6c; what each role means: :mod:`sphles.schemes.base`).
 
-A scheme declares (docs/method.md):
-
-- **fields** (:data:`FIELDS`): name, components, role.  Allocation, re-sorting by cell,
-  snapshots, checkpoints and (later) halo exchange are derived from this table instead of
-  being listed by hand in each place.  Roles:
-
-  ``conserved``  evolved by the equations (x, v, m) or a permanent label (ids);
-  ``carried``    not evolved, but needed to continue a step (H is the next solve's guess;
-                 acc, force, mdot are the last evaluation's rates used by the next kick);
-  ``derived``    recomputed by every evaluation (rho, gradients, eta_SFS, ...);
-  ``scratch``    temporaries of the integrator (predicted state), never written out.
-
-- **passes** (:data:`PASSES`): what each reads and writes.  Their per-particle *init*,
-  *pair* and *finish* functions live in :mod:`sphles.physics.passes`; a backend only walks
-  neighbours and launches.
-
-- **parameters** (:class:`SchemeParams`): every constant of the passes in one typed record,
-  bound once from the configuration and handed to the compiled loops as a single argument.
+The per-particle *init*, *pair* and *finish* functions of the passes live in
+:mod:`sphles.schemes.wcmfm.passes`; the backends' WCMFM loops run them.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
-
-from .kernels import kernel_id
-from .physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
-from .physics.gradients import LIMITER_CONSTANTS
-from .physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS
-from .physics.riemann import UPWIND_SWITCHES
-from .physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
-
-
-@dataclass(frozen=True)
-class Field:
-    """One per-particle array: ``components`` columns (1: a flat array), ``kind`` 'real'
-    (the run's precision) or 'int'; ``snapshot`` the GADGET/GIZMO dataset name, if any."""
-    name: str
-    components: int
-    role: str
-    kind: str = "real"
-    snapshot: str | None = None
-    doc: str = ""
-    initial: float | None = None   # value at allocation (None: written before it is read)
-
-    def shape(self, n):
-        return (n,) if self.components == 1 else (n, self.components)
+from ...kernels import kernel_id
+from ...physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
+from ...physics.gradients import LIMITER_CONSTANTS
+from ...physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS
+from ...physics.riemann import UPWIND_SWITCHES
+from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
+from ..base import Field, Pass
 
 
 FIELDS = (
@@ -98,25 +64,8 @@ def fields_with_role(*roles):
     return tuple(f.name for f in FIELDS if f.role in roles)
 
 
-#: Fields that travel with a particle when the particles are re-sorted.  Derived and scratch
-#: fields are recomputed after every re-sort before anything reads them (the re-sort happens
-#: at the neighbour upkeep, before the evaluation), so they are not moved.
 SORTED_FIELDS = fields_with_role("conserved", "carried")
-#: Fields a checkpoint holds: enough to continue a step bit for bit.
 CHECKPOINT_FIELDS = fields_with_role("conserved", "carried")
-
-
-@dataclass(frozen=True)
-class Pass:
-    """A loop over particles (and their neighbours): the fields it reads and writes.
-    ``velocity``/``mass`` placeholders mean the evaluation's velocity (v or v_pred) and
-    mass (m or m_pred).  ``neighbour_reads``: what the pair function reads of neighbour j,
-    i.e. what a distributed run refreshes in its ghost copies before the pass."""
-    name: str
-    reads: tuple
-    writes: tuple
-    pair: bool = True
-    neighbour_reads: tuple = ()
 
 
 _FORCE_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
@@ -185,7 +134,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     constant = cfg.sfs.constant
     if constant < 0 and sfs_model is not None:
         constant = sfs_model.constant
-    law = SHIFT_LAWS[sc.shifting]
+    law = SHIFT_LAWS["none" if sc.shifting == "auto" else sc.shifting]
     a = sc.shifting_coefficient if sc.shifting_coefficient >= 0 else SHIFT_COEFFICIENTS[law]
     u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
     return SchemeParams(
@@ -200,19 +149,12 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         upwind_scale=float(sc.upwind_scale),
         upwind_switch=UPWIND_SWITCHES[sc.upwind_switch],
         upwind_threshold=float(sc.upwind_threshold),
-        p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0,
+        p_offset=float(fl.p_ref) if sc.flux_pressure == "relative" else 0.0,  # auto: absolute
         gamma=float(fl.gamma), shift_law=law,
         shift_coefficient=float(a * u_ref) if law != SHIFT_NONE else 0.0,
         shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
         shift_remap=SHIFT_REMAPS[sc.shifting_remap],
-        density_diffusion=float(sc.density_diffusion))
-
-
-def real_params(params, dtype):
-    """The record with every float field of type ``dtype`` (np.float32 for a float32 GPU
-    build, whose kernels must not meet a float64 constant)."""
-    return params._replace(**{k: dtype(v) for k, v in params._asdict().items()
-                              if isinstance(v, float)})
+        density_diffusion=max(0.0, float(sc.density_diffusion)))
 
 
 def mass_exchange(params):
@@ -227,21 +169,47 @@ def mitigation_active(params):
     return params.shift_law != SHIFT_NONE or params.density_diffusion > 0.0
 
 
-def with_step(params, dt):
-    """The record for a force pass whose rates are for a step dt (dt <= 0: none yet)."""
-    return params._replace(dt_inv=1.0 / dt if dt > 0.0 else 0.0)
+# -- evaluation and step (docs/method.md sections 1-6c) --------------------------------------
+def evaluate(sim, velocity="v", mass="m", dt=0.0):
+    """Recompute H, densities, gradients, eddy viscosities and rates at the current
+    positions with the named velocity and mass fields (v or v_pred, m or m_pred); dt is the
+    step the rates are for (0 at the start: no step yet)."""
+    be = sim.backend
+    sim.check_density_solve(sim.neighbour_call(be.solve_density))
+    be.volumes(mass)
+    be.gradients(velocity)
+    sim.eddy_viscosity()
+    be.forces(velocity, mass, dt)
+    if sim.params.shift_law != SHIFT_NONE:
+        be.shifting()
+    if mitigation_active(sim.params):
+        be.mitigation(velocity, mass)
 
 
-def lattice_smoothing_length(box, n, n_ngb):
-    """Initial guess for H: N_ngb particles of volume V_box/N in the sphere of radius H."""
-    vol = float(np.prod(box)) / n
-    return (3.0 * n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
-
-
-#: Columns of the per-step reduction (sums, then minima, then maxima) that feed
-#: series.csv and the state checks; see physics.passes.series_terms.
-SERIES_SUMS = ("mass", "two_e_kin", "momentum_x", "momentum_y", "momentum_z",
-               "vol_vorticity2", "vol_sfs_dissipation", "non_finite", "internal_energy",
-               "volume")
-SERIES_MINS = ("rho_min", "h_min", "dt_min")
-SERIES_MAXS = ("rho_max", "speed_max", "kappa_max", "h_max", "closure_max")
+def step(sim, dt):
+    """One step of length dt: kick-drift-kick (docs/method.md section 6); kick-kick on m and
+    P = m v in the Eulerian frame (section 6b) and with mass exchange (section 6c)."""
+    be = sim.backend
+    half = 0.5 * dt
+    if sim.params.frame == FRAME_EULERIAN:
+        # Fixed particles (paper App. A): kick-kick on m and P = m v, rates evaluated at
+        # the predicted state.
+        be.eulerian_predict(dt)
+        sim.evaluate("v_pred", "m_pred", dt)
+        be.eulerian_correct(dt)
+    elif mass_exchange(sim.params):
+        # Lagrangian (ALE with shifting) with mass exchange: kick-drift-kick on m and
+        # P = m v, the particles drifting with v + du after the first half kick
+        be.conservative_kick(half)
+        be.ale_drift(dt)
+        sim.update_neighbours()
+        be.conservative_kick(half, out=("m_pred", "v_pred"))
+        sim.evaluate("v_pred", "m_pred", dt)
+        be.conservative_kick(half)
+    else:
+        be.kick(half)
+        be.drift(dt)
+        sim.update_neighbours()
+        be.kick(half, out="v_pred")
+        sim.evaluate("v_pred", dt=dt)
+        be.kick(half)

@@ -1,0 +1,31 @@
+"""The schemes sphles runs, each a unit (:mod:`sphles.schemes.base`):
+
+- ``wcmfm``: the weakly compressible meshless finite-mass method of the paper (GIZMO's MFM;
+  docs/method.md sections 1-6c);
+- ``delta_plus_sph``: weakly compressible SPH with density diffusion and particle shifting
+  (Sun et al. 2017; docs/method.md section 7).
+
+``[scheme] method`` picks one; the driver, backends, snapshots, checkpoints and MPI halos
+take the fields and passes from it.
+"""
+from importlib import import_module
+
+from .base import (SERIES_MAXS, SERIES_MINS, SERIES_SUMS, Field, Pass, Scheme,
+                   lattice_smoothing_length, real_params, with_step)
+
+#: method name -> module that defines ``SCHEME``
+METHODS = {"wcmfm": "sphles.schemes.wcmfm", "delta_plus_sph": "sphles.schemes.delta_plus"}
+
+
+def get_scheme(method="wcmfm") -> Scheme:
+    """The scheme of ``[scheme] method``."""
+    try:
+        module = METHODS[method]
+    except KeyError:
+        raise ValueError(f"unknown scheme method {method!r}; allowed: "
+                         + ", ".join(METHODS)) from None
+    return import_module(module).SCHEME
+
+
+__all__ = ["Field", "Pass", "Scheme", "METHODS", "get_scheme", "SERIES_SUMS", "SERIES_MINS",
+           "SERIES_MAXS", "lattice_smoothing_length", "real_params", "with_step"]

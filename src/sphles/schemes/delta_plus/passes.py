@@ -1,0 +1,218 @@
+"""The passes of delta+-SPH as generic init/pair/finish functions (docs/method.md section 7).
+
+Weakly compressible SPH with the density evolved by the continuity equation plus the
+delta-SPH diffusive term, the pressure force in the symmetric form, a laminar + eddy viscous
+term of Monaghan-Cleary form and particle shifting with the anti-clustering term:
+
+- continuity (Antuono et al. 2010, eq. 2; Sun et al. 2017, eq. 1):
+  drho_i/dt = -rho_i sum_j (u_j - u_i) . grad_i W_ij V_j + delta h c_0 sum_j psi_ij .
+  grad_i W_ij V_j, psi_ij = 2 (rho_j - rho_i) x_ij / r_ij^2 - (<grad rho>_i^L +
+  <grad rho>_j^L), x_ij = x_j - x_i; the renormalised gradient <grad rho>^L = L_i sum_j
+  (rho_j - rho_i) grad_i W_ij V_j, L_i = [sum_j x_ij (x) grad_i W_ij V_j]^-1 makes the term
+  vanish on a linear density (Antuono et al. 2010; 2012);
+- momentum (Sun et al. 2017, eq. 1): m_i du_i/dt = -V_i sum_j (p_i + p_j - 2 p_0)
+  grad_i W_ij V_j (p_0 = p_ref by default, scheme.flux_pressure = relative: the delta-SPH
+  literature runs without background pressure; with the paper's p_ref = 6.25 in the force the
+  background pressure turns the particle arrangement elastic and the 2-D Taylor-Green vortex
+  loses 85 % of its energy in 2.4 time units, docs/results.md; the tensile-instability control
+  of Sun et al. (p_j - p_i where p_i < 0) is not applied: it breaks the momentum
+  conservation, and the shifting keeps the arrangement stable without it) + K V_i sum_j mu_ij pi_ij grad_i W_ij V_j, pi_ij = (u_j - u_i) . x_ij /
+  r_ij^2, K = 2 (d + 2) = 10 (Monaghan 2005, Rep. Prog. Phys. 68; Cleary 1998: the constant
+  that makes the sum mu lap u + 2 mu grad div u in 3-D, derived in docs/method.md section
+  7), mu_ij = (mu_i + mu_j)/2 with mu = eta +
+  eta_SFS (the LES form of Di Mascio et al. 2017);
+- shifting (Sun et al. 2017, eq. 12): the particles drift with u + du, du_i = -A U_ref H_i
+  sum_j [1 + R (W_ij / W(dx_i))^n] grad_i W_ij V_j, R = 0.2, n = 4, A = 2 (Sun's CFL Ma
+  (2h)^2 per step of CFL h / c_0); no correction terms (the delta+-SPH of Sun et al., not
+  delta-ALE-SPH).
+
+Here h = H/2 (the support of Wendland C4 is 2h in the delta-SPH literature) and H is fixed.
+Every pair term is evaluated once with the operands in id order (the particle of the lower
+id as 'a'), so the momentum exchange is antisymmetric bit for bit in any loop order.
+
+Generic passes (:class:`sphles.schemes.base.Pass`): ``ins`` and ``outs`` are the tuples of
+the pass's ``reads`` and ``writes`` arrays, in that order.
+"""
+import math
+
+from ...jit import physics
+from ...kernels import kernel_w_dw_inv
+from ...physics.eos import barotropic_pressure, sound_speed
+from ...physics.flux import signal_velocity
+from ...physics.geometry import mls_apply, mls_inverse
+from ...physics.mitigation import DELTA_PLUS_N, DELTA_PLUS_R, shift_reference_weight_inv, \
+    shift_velocity
+
+#: K of the Monaghan-Cleary viscous term in three dimensions, 2 (d + 2)
+VISCOUS_K_3D = 10.0
+
+
+# -- volumes: V_i = m_i / rho_i --------------------------------------------------------------
+@physics
+def volumes_finish(acc, ins, outs, i, prm):
+    """V_i = m_i / rho_i and 1/H_i (reads m, rho, H; writes vol, h_inv)."""
+    m, rho, H = ins
+    vol, h_inv = outs
+    vol[i] = m[i] / rho[i]
+    h_inv[i] = 1.0 / H[i]
+
+
+# -- renormalisation: L_i, <grad rho>^L, the velocity gradient, the shift ---------------------
+@physics
+def renormalisation_init(ins, i, prm):
+    """Accumulator: sum_j x_ij (x) grad_i W_ij V_j (symmetric 6), the sums of (f_j - f_i)
+    grad_i W_ij V_j for rho, u, v, w (4 x 3), the shift's weighted sum g (3), sum_j grad_i
+    W_ij V_j (3, the kernel closure) and sum_j |grad_i W_ij| V_j; last: 1 / W(dx_i) of the
+    anti-clustering weight (a constant of particle i)."""
+    x, H, h_inv, vol, rho, v = ins
+    z = 0.0
+    return ((z, z, z, z, z, z), (z, z, z), (z, z, z), (z, z, z), (z, z, z), (z, z, z),
+            (z, z, z), z, shift_reference_weight_inv(prm.kid, vol[i], h_inv[i]))
+
+
+@physics
+def renormalisation_pair(acc, ins, i, j, dx, dy, dz, r2, prm):
+    """Add neighbour j within H_i; grad_i W_ij = G x_ij, G = -W'(r)/r."""
+    x, H, h_inv, vol, rho, v = ins
+    hinv = h_inv[i]
+    if r2 <= 0.0 or r2 * hinv * hinv >= 1.0:
+        return acc
+    M, sr, su, sv, sw, g, s, a, wref = acc
+    r = math.sqrt(r2)
+    w, dw = kernel_w_dw_inv(prm.kid, r, hinv)
+    c = -dw / r * vol[j]
+    cx = c * dx
+    cy = c * dy
+    cz = c * dz
+    M = (M[0] + cx * dx, M[1] + cx * dy, M[2] + cx * dz,
+         M[3] + cy * dy, M[4] + cy * dz, M[5] + cz * dz)
+    d = rho[j] - rho[i]
+    sr = (sr[0] + cx * d, sr[1] + cy * d, sr[2] + cz * d)
+    d = v[j, 0] - v[i, 0]
+    su = (su[0] + cx * d, su[1] + cy * d, su[2] + cz * d)
+    d = v[j, 1] - v[i, 1]
+    sv = (sv[0] + cx * d, sv[1] + cy * d, sv[2] + cz * d)
+    d = v[j, 2] - v[i, 2]
+    sw = (sw[0] + cx * d, sw[1] + cy * d, sw[2] + cz * d)
+    q = w * wref
+    q2 = q * q
+    if DELTA_PLUS_N == 4:
+        f = 1.0 + DELTA_PLUS_R * (q2 * q2)
+    else:
+        f = 1.0 + DELTA_PLUS_R * q ** DELTA_PLUS_N
+    g = (g[0] + f * cx, g[1] + f * cy, g[2] + f * cz)
+    s = (s[0] + cx, s[1] + cy, s[2] + cz)
+    return M, sr, su, sv, sw, g, s, a + c * r, wref
+
+
+@physics
+def renormalisation_finish(acc, ins, outs, i, prm):
+    """L_i = M_i^-1 (with the conditioning safeguard of physics.geometry.mls_inverse; kappa
+    its condition number), <grad rho>^L, J = dv_a/dx_b (renormalised: first-order
+    consistent), du_i and the kernel closure |sum_j grad_i W_ij V_j| / sum_j |grad_i W_ij|
+    V_j (zero on a regular lattice; the disorder that the background pressure turns into
+    force, as sum_j A_ij in WCMFM)."""
+    x, H, h_inv, vol, rho, v = ins
+    grho, J, kappa, du, closure = outs
+    M, sr, su, sv, sw, g, s, a, wref = acc
+    L, kap = mls_inverse(M)
+    gr = mls_apply(L, sr)
+    gu = mls_apply(L, su)
+    gv = mls_apply(L, sv)
+    gw = mls_apply(L, sw)
+    for c in range(3):
+        grho[i, c] = gr[c]
+        J[i, c] = gu[c]
+        J[i, 3 + c] = gv[c]
+        J[i, 6 + c] = gw[c]
+    kappa[i] = kap
+    u = (0.0, 0.0, 0.0)
+    if prm.shift_coefficient > 0.0:
+        u = shift_velocity(g, H[i], prm.shift_coefficient, prm.shift_max)
+    du[i, 0] = u[0]
+    du[i, 1] = u[1]
+    du[i, 2] = u[2]
+    closure[i] = 0.0
+    if a > 0.0:
+        closure[i] = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) / a
+
+
+# -- rates: drho/dt, m du/dt, v_sig ------------------------------------------------------------
+@physics
+def particle_state(ins, k, prm):
+    """(V, rho, p, vx, vy, vz, <grad rho>^L (3), mu, c, H) of particle k."""
+    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    r = rho[k]
+    return (vol[k], r, barotropic_pressure(r, prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma),
+            v[k, 0], v[k, 1], v[k, 2], grho[k, 0], grho[k, 1], grho[k, 2],
+            prm.eta + eta_sfs[k], sound_speed(r, prm.rho_ref, prm.c_s, prm.gamma), H[k])
+
+
+@physics
+def delta_plus_pair(dx, dy, dz, r2, Sa, Sb, prm):
+    """(drho_a/dt, drho_b/dt, F_a, v_sig) of the pair (a, b), x_ab = (dx, dy, dz) = x_b -
+    x_a, 0 < r < H: b receives -F_a (module docstring; F = m du/dt)."""
+    Va, ra, pa, ua, va, wa, gax, gay, gaz, mua, ca, Ha = Sa
+    Vb, rb, pb, ub, vb, wb, gbx, gby, gbz, mub, cb, Hb = Sb
+    r = math.sqrt(r2)
+    rinv = 1.0 / r
+    _, dw = kernel_w_dw_inv(prm.kid, r, 2.0 / (Ha + Hb))
+    G = -dw * rinv
+    gx = G * dx                      # grad_a W_ab
+    gy = G * dy
+    gz = G * dz
+    dux = ub - ua
+    duy = vb - va
+    duz = wb - wa
+    div = dux * gx + duy * gy + duz * gz
+    # delta term: psi_ab . grad_a W_ab with x_ab . grad_a W_ab = G r^2
+    psi = 2.0 * (rb - ra) * G - ((gax + gbx) * gx + (gay + gby) * gy + (gaz + gbz) * gz)
+    dd = prm.delta * 0.25 * (Ha + Hb) * prm.c_s * psi
+    da = (dd - ra * div) * Vb
+    db = (-dd - rb * div) * Va
+    pi = (dux * dx + duy * dy + duz * dz) / r2
+    coef = Va * Vb * (prm.viscous_k * 0.5 * (mua + mub) * pi - (pa + pb - 2.0 * prm.p_offset))
+    w = signal_velocity(dx, dy, dz, rinv, dux, duy, duz, ca + cb)
+    return da, db, coef * gx, coef * gy, coef * gz, w
+
+
+@physics
+def rates_init(ins, i, prm):
+    """(drho_i/dt, F_i, v_sig,i); a particle without neighbours: v_sig = 2 c_i."""
+    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    c = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
+    return 0.0, 0.0, 0.0, 0.0, 2.0 * c
+
+
+@physics
+def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm):
+    """Add the pair (i, j), r < max(H_i, H_j), evaluated with the lower id as 'a'."""
+    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    hm = max(H[i], H[j])
+    if r2 <= 0.0 or r2 >= hm * hm:
+        return acc
+    first = ids[i] < ids[j]
+    a = i if first else j
+    b = j if first else i
+    s = 1.0 if first else -1.0
+    da, db, fx, fy, fz, w = delta_plus_pair(s * dx, s * dy, s * dz, r2,
+                                            particle_state(ins, a, prm),
+                                            particle_state(ins, b, prm), prm)
+    d = da if first else db
+    return (acc[0] + d, acc[1] + s * fx, acc[2] + s * fy, acc[3] + s * fz, max(acc[4], w))
+
+
+@physics
+def rates_finish(acc, ins, outs, i, prm):
+    """drho_i/dt, F_i, dv_i/dt = F_i / m_i and v_sig,i."""
+    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    drho, force, a, vsig = outs
+    drho[i] = acc[0]
+    force[i, 0] = acc[1]
+    force[i, 1] = acc[2]
+    force[i, 2] = acc[3]
+    s = 1.0 / m[i]
+    a[i, 0] = acc[1] * s
+    a[i, 1] = acc[2] * s
+    a[i, 2] = acc[3] * s
+    vsig[i] = acc[4]

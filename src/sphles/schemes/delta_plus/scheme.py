@@ -1,0 +1,142 @@
+"""delta+-SPH as a unit: fields, passes, parameters, evaluation and step (docs/method.md
+section 7; the pass functions: :mod:`sphles.schemes.delta_plus.passes`).
+
+The density is evolved (a conserved field), the smoothing length is fixed (H from N_ngb on
+the lattice, the support WCMFM starts from), masses never change.  The step is
+kick-drift-kick on v and rho (velocity Verlet; rho^{n+1} = rho^n + dt (drho^n +
+drho^{n+1})/2), the particles drifting with v + du (shifting).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ...kernels import kernel_id
+from ..base import Field, Pass, lattice_smoothing_length
+from .passes import (VISCOUS_K_3D, rates_finish, rates_init, rates_pair, renormalisation_finish,
+                     renormalisation_init, renormalisation_pair, volumes_finish)
+
+FIELDS = (
+    Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)"),
+    Field("v", 3, "conserved", snapshot="Velocities", doc="velocity"),
+    Field("m", 1, "conserved", snapshot="Masses", doc="mass (constant)"),
+    Field("ids", 1, "conserved", kind="int", snapshot="ParticleIDs",
+          doc="permanent label (lattice index at t = 0)"),
+    Field("rho", 1, "conserved", snapshot="Density",
+          doc="density, evolved by the continuity equation with the delta term"),
+    Field("H", 1, "carried", snapshot="SmoothingLength",
+          doc="kernel support radius (fixed: 2h of the delta-SPH literature)"),
+    Field("acc", 3, "carried", snapshot="Acceleration", doc="dv/dt of the last evaluation"),
+    Field("force", 3, "carried", doc="m dv/dt of the last evaluation"),
+    Field("drho", 1, "carried", doc="drho/dt of the last evaluation"),
+    Field("du", 3, "carried", initial=0.0,
+          doc="shifting velocity of the last evaluation: the particle drifts with v + du"),
+    Field("vol", 1, "derived", doc="volume m / rho"),
+    Field("h_inv", 1, "derived", doc="1/H"),
+    Field("kappa", 1, "derived", snapshot="ConditionNumber",
+          doc="condition number of the renormalisation matrix L^-1"),
+    Field("grad_rho", 3, "derived", doc="renormalised density gradient <grad rho>^L"),
+    Field("J", 9, "derived", snapshot="VelocityGradient",
+          doc="renormalised velocity gradient, J[3a+b] = dv_a/dx_b"),
+    Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initial=0.0,
+          doc="eddy viscosity (never written without a model)"),
+    Field("vsig", 1, "derived", doc="largest pair signal velocity"),
+    Field("closure", 1, "derived",
+          doc="kernel closure |sum_j grad_i W_ij V_j| / sum_j |grad_i W_ij| V_j"),
+    Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation"),
+    Field("rho_half", 1, "scratch", doc="density after the first half kick"),
+)
+
+_RENORM_READS = ("x", "H", "h_inv", "vol", "rho", "velocity")
+_RATES_READS = ("x", "ids", "H", "vol", "rho", "velocity", "grad_rho", "eta_sfs", "m")
+PASSES = (
+    Pass("volumes", ("m", "rho", "H"), ("vol", "h_inv"), pair=False,
+         functions=(None, None, volumes_finish)),
+    Pass("renormalisation", _RENORM_READS, ("grad_rho", "J", "kappa", "du", "closure"),
+         neighbour_reads=("x", "vol", "rho", "velocity"),
+         functions=(renormalisation_init, renormalisation_pair, renormalisation_finish)),
+    Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
+    Pass("rates", _RATES_READS, ("drho", "force", "acc", "vsig"),
+         neighbour_reads=_RATES_READS,
+         functions=(rates_init, rates_pair, rates_finish)),
+    Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
+)
+
+#: A of du = -A U_ref H g: Sun et al. (2017)'s CFL Ma (2h)^2 per step of CFL h / c_0
+SHIFT_COEFFICIENT = 2.0
+#: delta of the density diffusion (Antuono et al. 2010; Marrone et al. 2011)
+DENSITY_DIFFUSION = 0.1
+
+
+class DeltaPlusParams(NamedTuple):
+    """Constants of the delta+-SPH passes (docs/method.md section 7)."""
+    kid: int                 # kernel id (kernels.KERNEL_IDS)
+    rho_ref: float           # EOS rho_ref
+    p_ref: float             # EOS p_ref
+    c_s: float               # sound speed c_0 (at rho_ref)
+    gamma: float             # EOS exponent (1: the paper's linear EOS)
+    eta: float               # dynamic viscosity
+    courant: float           # Courant factor C
+    filter_width: float      # SFS filter width f (Delta = 2 f H)
+    sfs_constant: float      # SFS model constant
+    delta: float             # delta of the density diffusion
+    viscous_k: float         # K of the Monaghan-Cleary viscous term
+    shift_coefficient: float  # A U_ref of du = -A U_ref H g (0: no shifting)
+    shift_max: float         # cap on |du| (U_ref)
+    p_offset: float          # subtracted from p in the pressure force (p_ref: relative)
+
+
+def make_params(cfg, sfs_model) -> DeltaPlusParams:
+    """Bind the configuration's constants once (scheme.density_diffusion, .shifting,
+    .shifting_coefficient, .shifting_velocity; the WCMFM-only options are refused by the
+    configuration's checks)."""
+    sc, fl = cfg.scheme, cfg.fluid
+    constant = cfg.sfs.constant
+    if constant < 0 and sfs_model is not None:
+        constant = sfs_model.constant
+    delta = sc.density_diffusion if sc.density_diffusion >= 0 else DENSITY_DIFFUSION
+    shifting = sc.shifting in ("auto", "delta_plus")
+    a = sc.shifting_coefficient if sc.shifting_coefficient >= 0 else SHIFT_COEFFICIENT
+    u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
+    return DeltaPlusParams(
+        kid=kernel_id(sc.kernel), rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref),
+        c_s=float(fl.c_s), gamma=float(fl.gamma), eta=float(fl.eta), courant=float(sc.courant),
+        filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
+        delta=float(delta), viscous_k=VISCOUS_K_3D,
+        shift_coefficient=float(a * u_ref) if shifting else 0.0,
+        shift_max=float(u_ref) if shifting else 0.0,
+        p_offset=0.0 if sc.flux_pressure == "absolute" else float(fl.p_ref))
+
+
+def initial_fields(cfg, state, n_total, box):
+    """rho_i = m_i / (V_box / N) (the particle's lattice volume: exact for the lattice
+    starts, where m_i = rho(x_i) dx^3) and the fixed H of N_ngb neighbours on the lattice."""
+    cell = float(np.prod(box)) / n_total
+    H = lattice_smoothing_length(box, n_total, float(cfg.scheme.n_ngb))
+    return {"rho": np.asarray(state.m) / cell, "H": np.full(len(state.m), H)}
+
+
+def evaluate(sim, velocity="v", mass="m", dt=0.0):
+    """Volumes, the renormalised gradients and the shift, eddy viscosities, the rates."""
+    be = sim.backend
+    be.run_pass("volumes")
+    be.run_pass("renormalisation", velocity=velocity)
+    sim.eddy_viscosity()
+    be.run_pass("rates", velocity=velocity)
+
+
+def step(sim, dt):
+    """Kick-drift-kick on v and rho; the drift with v + du (module docstring)."""
+    be = sim.backend
+    half = 0.5 * dt
+    be.kick(half)
+    be.advance("rho", "rho", "drho", half)           # rho^{n+1/2}, in place (re-sorted)
+    be.ale_drift(dt)
+    sim.update_neighbours()
+    be.kick(half, out="v_pred")
+    be.advance("rho_half", "rho")                    # scratch: formed after the re-sort
+    be.advance("rho", "rho_half", "drho", half)      # predicted rho^{n+1}, evaluated
+    sim.evaluate("v_pred", dt=dt)
+    be.kick(half)
+    be.advance("rho", "rho_half", "drho", half)

@@ -1,0 +1,179 @@
+"""delta+-SPH (schemes/delta_plus, docs/method.md section 7): conservation, invariance, the
+renormalised density diffusion, acoustics, viscous decay, resume, and the scheme as a unit
+beside WCMFM."""
+import math
+
+import numpy as np
+import pytest
+
+from sphles import Simulation
+from sphles.cases import make_initial_state
+from sphles.config import ConfigError
+from sphles.schemes import get_scheme
+
+from conftest import kinetic_energy, plane_wave_phase_speed
+
+DP = 'scheme.method="delta_plus_sph"'
+
+
+def test_mass_exact_and_momentum_round_off(cfg_factory):
+    """Disordered particles, random velocities, unequal masses, viscosity, diffusion and
+    shifting: every mass stays what it was and the momentum changes by round-off only (the
+    pair momentum exchange is one computation in id order, negated for the other side)."""
+    cfg = cfg_factory(DP, "case.name=uniform", "case.n=10", "case.jitter=0.6", "fluid.c_s=1.0",
+                      "fluid.p_ref=0.25", "fluid.eta=0.01", "case.velocity=0.3")
+    st = make_initial_state(cfg)
+    rng = np.random.default_rng(7)
+    st.v = rng.normal(size=st.v.shape) * 0.1
+    st.m = st.m * (1.0 + 0.2 * rng.random(st.n))
+    sim = Simulation(cfg, state=st)
+    m0 = sim.state.m[np.argsort(sim.state.ids)].copy()
+    p0 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+    scale = float(np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1)))
+    assert np.max(np.abs(sim.force.sum(axis=0))) < 1e-13 * np.abs(sim.force).sum()
+    for _ in range(40):
+        sim.step()
+    assert np.array_equal(sim.state.m[np.argsort(sim.state.ids)], m0)
+    assert sim.list_builds > 1
+    p1 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
+    assert np.any(np.abs(sim.host("du")[0]) > 0)       # shifting was on
+
+
+def test_galilean_invariance(cfg_factory):
+    U = np.array([0.7, -0.45, 0.3])
+    base = cfg_factory(DP, "case.n=12", "fluid.eta=0.001")
+    boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
+    a, b = Simulation(base), Simulation(boosted)
+    for _ in range(8):
+        dt = a.dt
+        assert abs(b.dt - dt) < 1e-12 * dt
+        a.step(dt)
+        b.step(dt)
+    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
+    dv = b.state.v[ib] - U - a.state.v[ia]
+    L = b.box
+    dx = (b.state.x[ib] - U * b.t - a.state.x[ia] + 0.5 * L) % L - 0.5 * L
+    assert np.max(np.abs(dv)) < 1e-11
+    assert np.max(np.abs(dx)) < 1e-11
+
+
+def _diffusion_rate(cfg_factory, profile):
+    """drho/dt of particles at rest on a jittered lattice with the density profile(x): only
+    the delta term acts; particles within 2 H of the periodic seam excluded."""
+    cfg = cfg_factory(DP, "case.name=uniform", "case.n=14", "case.jitter=0.5", "fluid.eta=0",
+                      'scheme.shifting="none"', "scheme.density_diffusion=0.1")
+    sim = Simulation(cfg)
+    x = sim.state.x[:, 0]
+    sim.backend.upload({"rho": profile(x)})
+    sim.evaluate()
+    H = sim.state.H[0]
+    inner = (x > 2 * H) & (x < sim.box[0] - 2 * H)
+    assert inner.sum() > 100
+    return sim.host("drho")[0][inner]
+
+
+def test_linear_density_is_not_diffused(cfg_factory):
+    """The renormalised correction (Antuono et al. 2010): psi_ij . grad W vanishes for a
+    linear density on any arrangement (L_i M_i = I), so drho/dt = 0 to round-off; a quadratic
+    density is diffused (the term acts at all)."""
+    lin = _diffusion_rate(cfg_factory, lambda x: 1.0 + 0.05 * x)
+    quad = _diffusion_rate(cfg_factory, lambda x: 1.0 + 0.05 * (x - 3.0) ** 2)
+    assert np.max(np.abs(lin)) < 1e-12
+    assert np.median(np.abs(quad)) > 1e-4
+
+
+def _sound_speed(cfg_factory, n):
+    # U_ref of the shift: the wave's velocity c_s A (with case.velocity = 1 the shift
+    # would diffuse the wave's compression away)
+    cfg = cfg_factory(DP, "case.name=sound_wave", f"case.n={n}", "case.layers=8",
+                      "case.amplitude=1e-3", "fluid.c_s=1.0", "fluid.p_ref=1.0", "fluid.eta=0",
+                      "case.velocity=1e-3")
+    return plane_wave_phase_speed(Simulation(cfg), 1.0)
+
+
+def test_sound_wave_speed(cfg_factory):
+    """Phase speed of a plane wave over one period (c_s = 1): the SPH gradient and
+    divergence (not renormalised, to conserve momentum) are slow by the lattice sum of
+    x (x) grad W V (0.986 I at N_ngb = 128, a constant at fixed H/dx) plus O((k H)^2):
+    measured -1.18 % at 32 and -0.64 % at 64 particles per wavelength.  Required: within 1 %
+    at 64 and the error falling by a third or more."""
+    c32 = _sound_speed(cfg_factory, 32)
+    c64 = _sound_speed(cfg_factory, 64)
+    assert abs(c64 - 1.0) < 0.01
+    assert abs(c64 - 1.0) < 0.67 * abs(c32 - 1.0)
+
+
+def test_viscous_operator_on_a_shear_wave(cfg_factory):
+    """m du/dt of the Monaghan-Cleary term (K = 10) on a lattice for v_x = sin(y): -nu v_x
+    times a factor of the lattice sum (0.89 at N_ngb = 128, 0.96 at 268: the operator is
+    exact only in the continuum).  The factor must be within 15 % of 1 and approach it with
+    more neighbours; the profile must be a pure sine (no spurious modes)."""
+    def factor(n_ngb):
+        cfg = cfg_factory(DP, "case.name=uniform", "case.n=16", "fluid.eta=1.0",
+                          'scheme.shifting="none"', f"scheme.n_ngb={n_ngb}")
+        st = make_initial_state(cfg)
+        k = 2 * math.pi / st.box[1]
+        st.v[:] = 0.0
+        st.v[:, 0] = np.sin(k * st.x[:, 1])
+        sim = Simulation(cfg, state=st)
+        expect = -k * k * np.sin(k * sim.state.x[:, 1])
+        f = np.sum(sim.acc[:, 0] * expect) / np.sum(expect * expect)
+        assert np.max(np.abs(sim.acc[:, 0] - f * expect)) < 1e-10 * np.max(np.abs(expect))
+        return f
+    f128, f268 = factor(128), factor(268)
+    assert abs(f128 - 1.0) < 0.15
+    assert abs(f268 - 1.0) < abs(f128 - 1.0)
+
+
+def test_shifting_orders_a_jittered_lattice(cfg_factory):
+    """The anti-clustering shift moves particles of a jittered lattice at rest towards a
+    more regular arrangement: the kernel closure falls (without shifting it stays)."""
+    def closure(shift):
+        cfg = cfg_factory(DP, "case.name=uniform", "case.n=12", "case.jitter=0.6",
+                          "fluid.eta=0.01", f'scheme.shifting="{shift}"', "case.velocity=1.0")
+        sim = Simulation(cfg)
+        c0 = np.median(sim.host("closure")[0])
+        for _ in range(20):
+            sim.step()
+        return np.median(sim.host("closure")[0]) / c0
+    assert closure("auto") < 0.8
+    assert closure("auto") < closure("none")
+
+
+def test_resume_is_bit_for_bit(cfg_factory, tmp_path):
+    from sphles.io.checkpoint import read_checkpoint, write_checkpoint
+    cfg = cfg_factory(DP, "case.n=10", "fluid.eta=0.01")
+    a = Simulation(cfg)
+    for _ in range(5):
+        a.step()
+    path = write_checkpoint(tmp_path / "ck.h5", a.checkpoint_state(), {}, cfg.to_toml())
+    st, _, _ = read_checkpoint(path)
+    b = Simulation.from_checkpoint(cfg, st)
+    for _ in range(5):
+        a.step()
+        b.step()
+    assert np.array_equal(a.state.x, b.state.x)
+    assert np.array_equal(a.state.v, b.state.v)
+    assert np.array_equal(a.host("rho")[0], b.host("rho")[0])
+
+
+def test_schemes_declare_what_the_driver_reads():
+    """Both schemes offer the fields of the step summary and the snapshots' required
+    datasets; the delta+-SPH density is evolved (conserved, checkpointed)."""
+    need = {"x", "v", "m", "ids", "H", "acc", "rho", "vol", "kappa", "J", "eta_sfs", "vsig",
+            "closure"}
+    for name in ("wcmfm", "delta_plus_sph"):
+        s = get_scheme(name)
+        assert need <= {f.name for f in s.fields}
+    dp = get_scheme("delta_plus_sph")
+    assert "rho" in dp.checkpoint_fields and "rho" in dp.sorted_fields
+
+
+def test_configuration_refuses_what_delta_plus_lacks(cfg_factory):
+    with pytest.raises(ConfigError, match="cpu backend"):
+        cfg_factory(DP, 'run.backend="cuda"')
+    with pytest.raises(ConfigError, match="Lagrangian"):
+        cfg_factory(DP, 'scheme.frame="eulerian"')
+    with pytest.raises(ConfigError, match="delta_plus"):
+        cfg_factory(DP, 'scheme.shifting="closure"')

@@ -112,7 +112,7 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "method": Option(str, "wcmfm", "the scheme: wcmfm (the paper's meshless finite-mass "
                          "method, as GIZMO's MFM) or delta_plus_sph (weakly compressible SPH "
                          "with density diffusion and particle shifting, Sun et al. 2017; "
-                         "docs/method.md section 7)", choices=("wcmfm", "delta_plus_sph")),
+                         "docs/method.md section 6d)", choices=("wcmfm", "delta_plus_sph")),
         "kernel": Option(str, "wendland_c4", "smoothing kernel",
                          choices=("cubic_spline", "quintic_spline", "wendland_c2",
                                   "wendland_c4", "wendland_c6")),
@@ -170,7 +170,7 @@ SCHEMA: dict[str, dict[str, Option]] = {
                            "beyond the paper, docs/method.md section 6c) particles then move "
                            "with v + du and the faces carry the mass and momentum that the "
                            "shift moves across them (ALE); delta_plus_sph takes none or "
-                           "delta_plus (section 7)",
+                           "delta_plus (section 6d)",
                            choices=("auto", "none", "lind", "delta_plus", "closure")),
         "shifting_coefficient": Option(float, -1.0, "A of du = -A H U_ref g (g the law's "
                                        "concentration gradient); negative: the law's default "

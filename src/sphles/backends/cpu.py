@@ -364,11 +364,16 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
 _GENERIC = {}
 
 
-def pair_pass_loop(init, pair, finish):
-    """The compiled gather loop of a generic pair pass (one per pass, cached): for every owned
-    particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's outputs."""
-    key = (init, pair, finish)
+def pair_pass_loop(init, pair, finish, kid):
+    """The compiled gather loop of a generic pair pass (one per pass and kernel, cached): for
+    every owned particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's
+    outputs.  The kernel id reaches ``pair`` as a compile-time constant: with a run-time id
+    the kernel's branches keep LLVM from vectorising the neighbour loop (measured 3-4x slower
+    for delta+-SPH's renormalisation pass)."""
+    key = (init, pair, finish, int(kid))
     if key not in _GENERIC:
+        KID = int(kid)
+
         def run(x, box, start, end, nbr, ins, outs, prm):
             for p in prange(start.shape[0]):
                 i = np.int64(p)         # signed: the pair functions mix i and j
@@ -376,7 +381,7 @@ def pair_pass_loop(init, pair, finish):
                 for k in range(start[i], end[i]):
                     j = np.int64(nbr[k])
                     dx, dy, dz, r2 = separation(x, i, j, box)
-                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm)
+                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
                 finish(acc, ins, outs, i, prm)
         _GENERIC[key] = numba.njit(parallel=True, fastmath=FASTMATH, error_model="numpy")(run)
     return _GENERIC[key]
@@ -648,8 +653,8 @@ class CPUBackend(Backend):
         t0 = time.perf_counter()
         if p.pair:
             nl = self.neighbours
-            pair_pass_loop(*p.functions)(self.f["x"], self.box, nl.start, nl.end, nl.nbr, ins,
-                                         outs, self.params)
+            pair_pass_loop(*p.functions, self.params.kid)(
+                self.f["x"], self.box, nl.start, nl.end, nl.nbr, ins, outs, self.params)
             self.pair_count = nl.entries
         else:
             particle_pass_loop(p.functions[2])(self.n_own, ins, outs, self.params)

@@ -3,7 +3,7 @@
 - ``wcmfm``: the weakly compressible meshless finite-mass method of the paper (GIZMO's MFM;
   docs/method.md sections 1-6c);
 - ``delta_plus_sph``: weakly compressible SPH with density diffusion and particle shifting
-  (Sun et al. 2017; docs/method.md section 7).
+  (Sun et al. 2017; docs/method.md section 6d).
 
 ``[scheme] method`` picks one; the driver, backends, snapshots, checkpoints and MPI halos
 take the fields and passes from it.

@@ -62,7 +62,8 @@ class Pass:
     ``reads`` (as a tuple of arrays, in that order) and ``writes`` (likewise) to
 
     - a pair pass: ``acc = init(ins, i, prm)``; for every listed neighbour j
-      ``acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm)`` (x_j - x_i, minimum image);
+      ``acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid)`` (x_j - x_i, minimum image;
+      kid the kernel id, a compile-time constant of the loop);
       ``finish(acc, ins, outs, i, prm)``;
     - a particle pass (``pair=False``): ``finish(None, ins, outs, i, prm)``.
     """

@@ -1,5 +1,5 @@
 """delta+-SPH: weakly compressible SPH with density diffusion and particle shifting (Sun et
-al. 2017; docs/method.md section 7).  ``scheme.py``: fields, passes, parameters, evaluation
+al. 2017; docs/method.md section 6d).  ``scheme.py``: fields, passes, parameters, evaluation
 and step; ``passes.py``: the passes' init/pair/finish functions, run by every backend's
 generic loop."""
 from ..base import Scheme

@@ -1,4 +1,4 @@
-"""The passes of delta+-SPH as generic init/pair/finish functions (docs/method.md section 7).
+"""The passes of delta+-SPH as generic init/pair/finish functions (docs/method.md section 6d).
 
 Weakly compressible SPH with the density evolved by the continuity equation plus the
 delta-SPH diffusive term, the pressure force in the symmetric form, a laminar + eddy viscous
@@ -27,8 +27,8 @@ term of Monaghan-Cleary form and particle shifting with the anti-clustering term
   delta-ALE-SPH).
 
 Here h = H/2 (the support of Wendland C4 is 2h in the delta-SPH literature) and H is fixed.
-Every pair term is evaluated once with the operands in id order (the particle of the lower
-id as 'a'), so the momentum exchange is antisymmetric bit for bit in any loop order.
+Each particle gathers its own side of every pair; the momentum exchange is antisymmetric bit
+for bit all the same (delta_plus_pair), so momentum is conserved to round-off.
 
 Generic passes (:class:`sphles.schemes.base.Pass`): ``ins`` and ``outs`` are the tuples of
 the pass's ``reads`` and ``writes`` arrays, in that order.
@@ -71,7 +71,7 @@ def renormalisation_init(ins, i, prm):
 
 
 @physics
-def renormalisation_pair(acc, ins, i, j, dx, dy, dz, r2, prm):
+def renormalisation_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     """Add neighbour j within H_i; grad_i W_ij = G x_ij, G = -W'(r)/r."""
     x, H, h_inv, vol, rho, v = ins
     hinv = h_inv[i]
@@ -79,7 +79,7 @@ def renormalisation_pair(acc, ins, i, j, dx, dy, dz, r2, prm):
         return acc
     M, sr, su, sv, sw, g, s, a, wref = acc
     r = math.sqrt(r2)
-    w, dw = kernel_w_dw_inv(prm.kid, r, hinv)
+    w, dw = kernel_w_dw_inv(kid, r, hinv)
     c = -dw / r * vol[j]
     cx = c * dx
     cy = c * dy
@@ -149,57 +149,54 @@ def particle_state(ins, k, prm):
 
 
 @physics
-def delta_plus_pair(dx, dy, dz, r2, Sa, Sb, prm):
-    """(drho_a/dt, drho_b/dt, F_a, v_sig) of the pair (a, b), x_ab = (dx, dy, dz) = x_b -
-    x_a, 0 < r < H: b receives -F_a (module docstring; F = m du/dt)."""
-    Va, ra, pa, ua, va, wa, gax, gay, gaz, mua, ca, Ha = Sa
-    Vb, rb, pb, ub, vb, wb, gbx, gby, gbz, mub, cb, Hb = Sb
+def delta_plus_pair(dx, dy, dz, r2, Si, Sj, prm, kid):
+    """(drho_i/dt, F_i, v_sig) of particle i from neighbour j, x_ij = (dx, dy, dz) = x_j -
+    x_i, 0 < r < H (module docstring; F = m du/dt).  Every operation is symmetric in (i, j)
+    or changes sign exactly with x_ij and u_j - u_i (no fused multiply-add: jit.FASTMATH), so
+    j's evaluation of the pair gives -F_i bit for bit: momentum is conserved to round-off
+    without ordering the operands."""
+    Vi, ri, pi_, ui, vi, wi, gix, giy, giz, mui, ci, Hi = Si
+    Vj, rj, pj, uj, vj, wj, gjx, gjy, gjz, muj, cj, Hj = Sj
     r = math.sqrt(r2)
     rinv = 1.0 / r
-    _, dw = kernel_w_dw_inv(prm.kid, r, 2.0 / (Ha + Hb))
+    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
     G = -dw * rinv
-    gx = G * dx                      # grad_a W_ab
+    gx = G * dx                      # grad_i W_ij
     gy = G * dy
     gz = G * dz
-    dux = ub - ua
-    duy = vb - va
-    duz = wb - wa
+    dux = uj - ui
+    duy = vj - vi
+    duz = wj - wi
     div = dux * gx + duy * gy + duz * gz
-    # delta term: psi_ab . grad_a W_ab with x_ab . grad_a W_ab = G r^2
-    psi = 2.0 * (rb - ra) * G - ((gax + gbx) * gx + (gay + gby) * gy + (gaz + gbz) * gz)
-    dd = prm.delta * 0.25 * (Ha + Hb) * prm.c_s * psi
-    da = (dd - ra * div) * Vb
-    db = (-dd - rb * div) * Va
+    # delta term: psi_ij . grad_i W_ij with x_ij . grad_i W_ij = G r^2
+    psi = 2.0 * (rj - ri) * G - ((gix + gjx) * gx + (giy + gjy) * gy + (giz + gjz) * gz)
+    d = (prm.delta * 0.25 * (Hi + Hj) * prm.c_s * psi - ri * div) * Vj
     pi = (dux * dx + duy * dy + duz * dz) / r2
-    coef = Va * Vb * (prm.viscous_k * 0.5 * (mua + mub) * pi - (pa + pb - 2.0 * prm.p_offset))
-    w = signal_velocity(dx, dy, dz, rinv, dux, duy, duz, ca + cb)
-    return da, db, coef * gx, coef * gy, coef * gz, w
+    coef = Vi * Vj * (prm.viscous_k * 0.5 * (mui + muj) * pi
+                      - (pi_ + pj - 2.0 * prm.p_offset))
+    w = signal_velocity(dx, dy, dz, rinv, dux, duy, duz, ci + cj)
+    return d, coef * gx, coef * gy, coef * gz, w
 
 
 @physics
 def rates_init(ins, i, prm):
-    """(drho_i/dt, F_i, v_sig,i); a particle without neighbours: v_sig = 2 c_i."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
-    c = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
-    return 0.0, 0.0, 0.0, 0.0, 2.0 * c
+    """(particle i's state, drho_i/dt, F_i, v_sig,i); a particle without neighbours: v_sig =
+    2 c_i."""
+    S = particle_state(ins, i, prm)
+    return S, 0.0, 0.0, 0.0, 0.0, 2.0 * S[10]
 
 
 @physics
-def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm):
-    """Add the pair (i, j), r < max(H_i, H_j), evaluated with the lower id as 'a'."""
+def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
+    """Add neighbour j, r < max(H_i, H_j)."""
     x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
-    hm = max(H[i], H[j])
+    Si, d, fx, fy, fz, vs = acc
+    hm = max(Si[11], H[j])
     if r2 <= 0.0 or r2 >= hm * hm:
         return acc
-    first = ids[i] < ids[j]
-    a = i if first else j
-    b = j if first else i
-    s = 1.0 if first else -1.0
-    da, db, fx, fy, fz, w = delta_plus_pair(s * dx, s * dy, s * dz, r2,
-                                            particle_state(ins, a, prm),
-                                            particle_state(ins, b, prm), prm)
-    d = da if first else db
-    return (acc[0] + d, acc[1] + s * fx, acc[2] + s * fy, acc[3] + s * fz, max(acc[4], w))
+    dd, px, py, pz, w = delta_plus_pair(dx, dy, dz, r2, Si, particle_state(ins, j, prm), prm,
+                                        kid)
+    return Si, d + dd, fx + px, fy + py, fz + pz, max(vs, w)
 
 
 @physics
@@ -207,12 +204,13 @@ def rates_finish(acc, ins, outs, i, prm):
     """drho_i/dt, F_i, dv_i/dt = F_i / m_i and v_sig,i."""
     x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
     drho, force, a, vsig = outs
-    drho[i] = acc[0]
-    force[i, 0] = acc[1]
-    force[i, 1] = acc[2]
-    force[i, 2] = acc[3]
+    _, d, fx, fy, fz, vs = acc
+    drho[i] = d
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
     s = 1.0 / m[i]
-    a[i, 0] = acc[1] * s
-    a[i, 1] = acc[2] * s
-    a[i, 2] = acc[3] * s
-    vsig[i] = acc[4]
+    a[i, 0] = fx * s
+    a[i, 1] = fy * s
+    a[i, 2] = fz * s
+    vsig[i] = vs

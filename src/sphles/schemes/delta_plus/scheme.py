@@ -1,5 +1,5 @@
 """delta+-SPH as a unit: fields, passes, parameters, evaluation and step (docs/method.md
-section 7; the pass functions: :mod:`sphles.schemes.delta_plus.passes`).
+section 6d; the pass functions: :mod:`sphles.schemes.delta_plus.passes`).
 
 The density is evolved (a conserved field), the smoothing length is fixed (H from N_ngb on
 the lattice, the support WCMFM starts from), masses never change.  The step is
@@ -70,7 +70,7 @@ DENSITY_DIFFUSION = 0.1
 
 
 class DeltaPlusParams(NamedTuple):
-    """Constants of the delta+-SPH passes (docs/method.md section 7)."""
+    """Constants of the delta+-SPH passes (docs/method.md section 6d)."""
     kid: int                 # kernel id (kernels.KERNEL_IDS)
     rho_ref: float           # EOS rho_ref
     p_ref: float             # EOS p_ref

@@ -91,6 +91,15 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",)):
                                                              for m in models], names=names)
         for k, p in ptx.items():
             out[(k, np.dtype(real).name)] = p
+    # the generic passes of the second scheme (one kernel per pass: backends/cuda.py)
+    from sphles import load_config
+    from sphles.schemes import get_scheme
+    dp = get_scheme("delta_plus_sph")
+    prm = dp.make_params(load_config(None, ['scheme.method="delta_plus_sph"']), None)
+    for real in (np.float64, np.float32):
+        for k, p in cb.generic_pass_ptx(dp, prm, real, cc=cc).items():
+            if not names or k in names:
+                out[(k, np.dtype(real).name)] = p
     return out
 
 

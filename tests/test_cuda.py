@@ -224,3 +224,28 @@ def test_checkpoint_resumes_on_the_other_backend(tmp_path, in_repo, first, secon
     for k in ("Coordinates", "Velocities", "Density", "SmoothingLength"):
         scale = float(np.max(np.abs(sa[k])))
         assert np.max(np.abs(sa[k] - sb[k])) <= TOL * scale, k
+
+
+def test_delta_plus_sph_steps_match_cpu_and_conserve():
+    """The second scheme's generic passes as kernels (backends/cuda.py: run_pass) and its
+    density kick (advance): three steps with sigma give the CPU's state and fields; momentum
+    is conserved."""
+    over = ['scheme.method="delta_plus_sph"', "fluid.eta=0.01", 'sfs.model="sigma"',
+            "sfs.filter_width=1.0"]
+    cpu, gpu = _pair(*over)
+    p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    for _ in range(3):
+        cpu.step()
+        gpu.step(cpu.last_dt)
+    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
+    pairs = [(k, getattr(cpu.state, k)[ia], getattr(gpu.state, k)[ib]) for k in ("x", "v")]
+    pairs += [(k, cpu.host(k)[0][ia], gpu.host(k)[0][ib])
+              for k in ("rho", "drho", "acc", "force", "J", "grad_rho", "du", "eta_sfs", "vsig",
+                        "kappa", "closure")]
+    for k, A, B in pairs:
+        scale = float(np.max(np.abs(A)))
+        assert scale > 0, k
+        assert float(np.max(np.abs(A - B))) <= TOL * scale, k
+    scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
+    p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale

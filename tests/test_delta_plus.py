@@ -171,8 +171,6 @@ def test_schemes_declare_what_the_driver_reads():
 
 
 def test_configuration_refuses_what_delta_plus_lacks(cfg_factory):
-    with pytest.raises(ConfigError, match="cpu backend"):
-        cfg_factory(DP, 'run.backend="cuda"')
     with pytest.raises(ConfigError, match="Lagrangian"):
         cfg_factory(DP, 'scheme.frame="eulerian"')
     with pytest.raises(ConfigError, match="delta_plus"):

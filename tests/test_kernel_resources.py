@@ -29,11 +29,16 @@ KERNEL_BUDGET = {
     "eddy_viscosity[sigma_viscosity]": (40, 32),
     "eddy_viscosity[wale_viscosity]": (64, 32),
     "eddy_viscosity[vreman_viscosity]": (48, 32),
+    # delta+-SPH's generic passes (backends/cuda.py: _make_pair_pass_kernel)
+    "delta_plus_sph.renormalisation": (128, 80),
+    "delta_plus_sph.rates": (144, 64),
+    "delta_plus_sph.volumes": (32, 24),
 }
 #: Budget of every kernel not listed (grid build, gathers, kicks).
 DEFAULT_BUDGET = (40, 40)
 #: Kernels that walk neighbours: their float32 build must compute in float32.
-PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs", "shifting", "mitigation")
+PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs", "shifting", "mitigation",
+                "delta_plus_sph.renormalisation", "delta_plus_sph.rates")
 #: Largest share of float64 arithmetic in a float32 pair kernel.
 MAX_F64_SHARE = 0.02
 

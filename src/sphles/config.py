@@ -371,10 +371,6 @@ def _cross_checks(cfg: Config):
                               "'auto', 'none' or 'delta_plus'")
         if sc.frame != "lagrangian":
             raise ConfigError(f"scheme.frame = {sc.frame!r}: delta_plus_sph is Lagrangian")
-        if cfg.run.backend != "cpu":
-            raise ConfigError(f"run.backend = {cfg.run.backend!r}: delta_plus_sph runs on "
-                              "the cpu backend (and under MPI); its CUDA kernels are not "
-                              "written yet")
     elif cfg.scheme.shifting not in ("auto", "none") and cfg.scheme.frame == "eulerian":
         raise ConfigError(f"scheme.shifting = {cfg.scheme.shifting!r} needs scheme.frame = "
                           "\"lagrangian\": particles of the Eulerian frame do not move")

@@ -630,6 +630,82 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
             maxs[b, q] = sh[0, q]
 
 
+# -- generic passes of a scheme (schemes.base.Pass with functions) ---------------------------
+if SIMULATOR:
+    def raw_all(t):
+        """raw() of every array of a tuple argument (the simulator passes tuples as they
+        are: their device arrays unwrapped to the numpy arrays behind them)."""
+        return tuple(getattr(a, "_ary", a) for a in t)
+else:
+    @cuda.jit(device=True)
+    def raw_all(t):
+        return t
+
+
+def _make_pair_pass_kernel(init, pair, finish, kid):
+    """The gather kernel of a generic pair pass: one thread per particle, the cell walk of
+    every pass, the scheme's init / pair / finish; the kernel id a compile-time constant (as
+    on the CPU, backends/cpu.py: pair_pass_loop)."""
+    KID = int(kid)
+
+    def _k_pair_pass(x, cell_flat, rank, start, box, g, cull2, ins, outs, prm, owned):
+        x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+        ins = raw_all(ins); outs = raw_all(outs)
+        i = cuda.grid(1)
+        if i >= x.shape[0] or owned[i] == 0:
+            return
+        acc = init(ins, i, prm)
+        for q in range(visit_total(g)):
+            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+            if c < 0:
+                continue
+            for j in range(start[c], start[c + 1]):
+                if j != i:
+                    dx, dy, dz, r2 = separation(x, i, j, box)
+                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
+        finish(acc, ins, outs, i, prm)
+    return _k_pair_pass
+
+
+def _make_particle_pass_kernel(finish):
+    def _k_particle_pass(ins, outs, prm, owned):
+        ins = raw_all(ins); outs = raw_all(outs)
+        i = cuda.grid(1)
+        if i < owned.shape[0] and owned[i] != 0:
+            finish(None, ins, outs, i, prm)
+    return _k_particle_pass
+
+
+def _k_advance(base, rate, h, out):
+    """out = base + rate h (a 1-component field)."""
+    i = cuda.grid(1)
+    if i < out.shape[0]:
+        out[i] = base[i] + rate[i] * h
+
+
+def _k_copy1(src, dst):
+    i = cuda.grid(1)
+    if i < dst.shape[0]:
+        dst[i] = src[i]
+
+
+def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None):
+    """PTX of every kernel (or of those in ``names``) for particle data of type ``real``
+    (no GPU needed; nested device functions ask numba-cuda for the current device, see
+    tests/test_cuda.py).  Returns {name: ptx}."""
+    out = {}
+    for name, (fn, kinds) in KERNELS.items():
+        if names and name not in names:
+            continue
+        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real),
+                                        cc=cc)
+    for model in sfs_functions:
+        fn = kernel_source(_make_eddy_viscosity_kernel(model), real)
+        out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
+            fn, signature(EDDY_VISCOSITY_KINDS, real), cc=cc)
+    return out
+
+
 # -- declared argument types ------------------------------------------------------------------
 def _prm_type(real=np.float64):
     sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
@@ -668,6 +744,8 @@ KERNELS = {
     "scatter1_r": (_k_scatter1, ("r1", "i1", "r1")),
     "scatter2_r": (_k_scatter2, ("r2", "i1", "r2")),
     "copy2_r": (_k_copy2, ("r2", "r2")),
+    "copy1_r": (_k_copy1, ("r1", "r1")),
+    "advance": (_k_advance, ("r1", "r1", "f", "r1")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
     "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid",
                              "f", "f", "prm", "i1")),
@@ -700,25 +778,46 @@ KERNELS = {
 EDDY_VISCOSITY_KINDS = ("r2", "r1", "r1", "prm", "r1")
 
 
-def signature(kinds, real):
+def signature(kinds, real, prm=None):
+    """Numba types of the argument kinds; ``prm`` the type of the run's parameter record
+    (default: WCMFM's)."""
     t = kind_types(real)
+    if prm is not None:
+        t["prm"] = prm
     return tuple(t[k] for k in kinds)
 
 
-def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None):
-    """PTX of every kernel (or of those in ``names``) for particle data of type ``real``
-    (no GPU needed; nested device functions ask numba-cuda for the current device, see
-    tests/test_cuda.py).  Returns {name: ptx}."""
+def generic_pass_ptx(scheme, params, real=np.float64, cc=(9, 0)):
+    """PTX of the generic pass kernels of ``scheme`` for particle data of type ``real`` and
+    the parameter record ``params`` (no GPU needed).  Returns {"<scheme>.<pass>": ptx}."""
+    kt = kind_types(real)
+    rec = numba.typeof(real_params(params, np.dtype(real).type))
+
+    def field_type(name):
+        if name in ("velocity",):
+            name = "v"
+        if name == "mass":
+            name = "m"
+        fd = scheme.field_named(name)
+        if fd.kind == "int":
+            return kt["l1"]
+        return kt["r1"] if fd.components == 1 else kt["r2"]
+
     out = {}
-    for name, (fn, kinds) in KERNELS.items():
-        if names and name not in names:
+    for p in scheme.passes:
+        if p.functions is None:
             continue
-        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real),
-                                        cc=cc)
-    for model in sfs_functions:
-        fn = kernel_source(_make_eddy_viscosity_kernel(model), real)
-        out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
-            fn, signature(EDDY_VISCOSITY_KINDS, real), cc=cc)
+        ins = types.Tuple([field_type(k) for k in p.reads])
+        outs = types.Tuple([field_type(k) for k in p.writes])
+        if p.pair:
+            fn = _make_pair_pass_kernel(*p.functions, params.kid)
+            sig = (kt["r2"], kt["i1"], kt["i1"], kt["i1"], kt["box"], kt["grid"], kt["f"], ins,
+                   outs, rec, kt["i1"])
+        else:
+            fn = _make_particle_pass_kernel(p.functions[2])
+            sig = (ins, outs, rec, kt["i1"])
+        out[f"{scheme.name}.{p.name}"], _ = cuda.compile_ptx(kernel_source(fn, real), sig,
+                                                              cc=cc)
     return out
 
 
@@ -800,7 +899,7 @@ class CUDABackend(Backend):
         """The compiled kernel and its declared signature; compiled once per process for
         each precision (and SFS model), on first use."""
         model = self.sfs_function if name == "eddy_viscosity" else None
-        key = (name, np.dtype(self.dtype).str, model)
+        key = (name, np.dtype(self.dtype).str, model, type(self.params).__name__)
         k = _COMPILED.get(key)
         if k is None:
             if model is not None:
@@ -808,7 +907,7 @@ class CUDABackend(Backend):
             else:
                 fn, kinds = KERNELS[name]
             fn = kernel_source(fn, self.dtype)
-            sig = signature(kinds, self.dtype)
+            sig = signature(kinds, self.dtype, numba.typeof(self.kernel_params))
             if SIMULATOR:
                 kernel = cuda.jit(fn)
             else:
@@ -1086,6 +1185,41 @@ class CUDABackend(Backend):
                      self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
         return (self._sums.copy_to_host(), self._mins.copy_to_host(),
                 self._maxs.copy_to_host())
+
+    def run_pass(self, name, velocity="v", mass="m"):
+        """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
+        p = self.scheme.pass_named(name)
+        self._refresh(name, velocity=velocity, mass=mass)
+        sub = {"velocity": velocity, "mass": mass}
+        ins = tuple(self.f[sub.get(k, k)] for k in p.reads)
+        outs = tuple(self.f[sub.get(k, k)] for k in p.writes)
+        prm = self.kernel_params
+        key = ("pass", name, np.dtype(self.dtype).str, type(self.params).__name__,
+               int(self.params.kid))
+        kernel = _COMPILED.get(key)
+        if kernel is None:
+            fn = (_make_pair_pass_kernel(*p.functions, self.params.kid) if p.pair
+                  else _make_particle_pass_kernel(p.functions[2]))
+            kernel = cuda.jit(kernel_source(fn, self.dtype))
+            _COMPILED[key] = kernel
+        blocks = max(1, (self.n + TPB - 1) // TPB)
+        t0 = time.perf_counter()
+        if p.pair:
+            kernel[blocks, TPB](self.f["x"], *self._walk(), ins, outs, prm, self.owned)
+        else:
+            kernel[blocks, TPB](ins, outs, prm, self.owned)
+        cuda.synchronize()
+        self.add_time(name, time.perf_counter() - t0)
+        self._stale(name, velocity=velocity, mass=mass)
+
+    def advance(self, out, base, rate=None, h=0.0):
+        """out = base + rate h, or a copy of base (1-component fields)."""
+        f = self.f
+        if rate is None:
+            self._launch("copy1_r", self.n, f[base], f[out])
+        else:
+            self._launch("advance", self.n, f[base], f[rate], self._real(h), f[out])
+        self._stale(None, names=(out,))
 
     def interacting_pairs(self):
         """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""

@@ -20,6 +20,25 @@ def cfg_factory():
     return make
 
 
+def galilean_differences(base, U, steps=8):
+    """Max |dv| and |dx| between the run of config ``base`` and the same run boosted by the
+    uniform velocity U (comoving frame, minimum image), stepping both with the same dt (the
+    time steps must agree to 1e-12)."""
+    from sphles import Simulation
+    boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
+    a, b = Simulation(base), Simulation(boosted)
+    for _ in range(steps):
+        dt = a.dt
+        assert abs(b.dt - dt) < 1e-12 * dt
+        a.step(dt)
+        b.step(dt)
+    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
+    dv = b.state.v[ib] - U - a.state.v[ia]
+    L = b.box
+    dx = (b.state.x[ib] - U * b.t - a.state.x[ia] + 0.5 * L) % L - 0.5 * L
+    return float(np.max(np.abs(dv))), float(np.max(np.abs(dx)))
+
+
 def kinetic_energy(sim):
     return 0.5 * float(np.sum(sim.state.m * np.sum(sim.state.v ** 2, axis=1))) / np.prod(sim.box)
 

@@ -11,7 +11,7 @@ from sphles.cases import make_initial_state
 from sphles.config import ConfigError
 from sphles.schemes import get_scheme
 
-from conftest import kinetic_energy, plane_wave_phase_speed
+from conftest import galilean_differences, plane_wave_phase_speed
 
 DP = 'scheme.method="delta_plus_sph"'
 
@@ -41,21 +41,11 @@ def test_mass_exact_and_momentum_round_off(cfg_factory):
 
 
 def test_galilean_invariance(cfg_factory):
-    U = np.array([0.7, -0.45, 0.3])
-    base = cfg_factory(DP, "case.n=12", "fluid.eta=0.001")
-    boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
-    a, b = Simulation(base), Simulation(boosted)
-    for _ in range(8):
-        dt = a.dt
-        assert abs(b.dt - dt) < 1e-12 * dt
-        a.step(dt)
-        b.step(dt)
-    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
-    dv = b.state.v[ib] - U - a.state.v[ia]
-    L = b.box
-    dx = (b.state.x[ib] - U * b.t - a.state.x[ia] + 0.5 * L) % L - 0.5 * L
-    assert np.max(np.abs(dv)) < 1e-11
-    assert np.max(np.abs(dx)) < 1e-11
+    """A uniform velocity added to the TGV leaves the comoving flow unchanged to round-off
+    (the shift depends on positions only, with a constant U_ref)."""
+    dv, dx = galilean_differences(cfg_factory(DP, "case.n=12", "fluid.eta=0.001"),
+                                  np.array([0.7, -0.45, 0.3]))
+    assert dv < 1e-11 and dx < 1e-11
 
 
 def _diffusion_rate(cfg_factory, profile):

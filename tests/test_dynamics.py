@@ -7,7 +7,7 @@ import pytest
 from sphles import Simulation
 from sphles.cases import make_initial_state
 
-from conftest import kinetic_energy, plane_wave_phase_speed
+from conftest import galilean_differences, kinetic_energy, plane_wave_phase_speed
 
 
 def _run_to(sim, T):
@@ -53,21 +53,9 @@ def test_pair_forces_sum_to_zero(cfg_factory):
 def test_galilean_invariance_lagrangian(cfg_factory, upwind):
     """A uniform velocity added to the TGV leaves the comoving flow unchanged (to
     round-off, amplified only mildly over a few steps), also with the low-Mach options."""
-    U = np.array([0.7, -0.45, 0.3])
-    base = cfg_factory("case.n=12", "fluid.eta=0.001", *upwind)
-    boosted = base.replace([f"case.velocity_offset=[{U[0]}, {U[1]}, {U[2]}]"])
-    a, b = Simulation(base), Simulation(boosted)
-    for _ in range(8):
-        dt = a.dt
-        assert abs(b.dt - dt) < 1e-12 * dt
-        a.step(dt)
-        b.step(dt)
-    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
-    dv = b.state.v[ib] - U - a.state.v[ia]
-    L = b.box
-    dx = (b.state.x[ib] - U * b.t - a.state.x[ia] + 0.5 * L) % L - 0.5 * L
-    assert np.max(np.abs(dv)) < 1e-11
-    assert np.max(np.abs(dx)) < 1e-11
+    dv, dx = galilean_differences(cfg_factory("case.n=12", "fluid.eta=0.001", *upwind),
+                                  np.array([0.7, -0.45, 0.3]))
+    assert dv < 1e-11 and dx < 1e-11
 
 
 def _sound_speed(cfg_factory, n):

@@ -75,6 +75,16 @@ class Backend:
         out.update(zip(SERIES_MAXS, np.max(maxs, axis=0).tolist()))
         return out
 
+    def _pass_arrays(self, name, velocity, mass):
+        """(pass, ins, outs) of a generic pass: its reads and writes as tuples of this
+        backend's arrays (the placeholders bound to the evaluation's velocity and mass);
+        the ghosts of what it reads of neighbours refreshed first."""
+        p = self.scheme.pass_named(name)
+        self._refresh(name, velocity=velocity, mass=mass)
+        sub = {"velocity": velocity, "mass": mass}
+        return (p, tuple(self.f[sub.get(k, k)] for k in p.reads),
+                tuple(self.f[sub.get(k, k)] for k in p.writes))
+
     def neighbour_state(self):
         """What a checkpoint keeps of the neighbour structure (here: only the build count)."""
         return {"list_builds": self.list_builds}

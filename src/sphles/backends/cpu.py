@@ -645,11 +645,7 @@ class CPUBackend(Backend):
 
     def run_pass(self, name, velocity="v", mass="m"):
         """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
-        p = self.scheme.pass_named(name)
-        self._refresh(name, velocity=velocity, mass=mass)
-        sub = {"velocity": velocity, "mass": mass}
-        ins = tuple(self.f[sub.get(k, k)] for k in p.reads)
-        outs = tuple(self.f[sub.get(k, k)] for k in p.writes)
+        p, ins, outs = self._pass_arrays(name, velocity, mass)
         t0 = time.perf_counter()
         if p.pair:
             nl = self.neighbours

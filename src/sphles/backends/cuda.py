@@ -1188,11 +1188,7 @@ class CUDABackend(Backend):
 
     def run_pass(self, name, velocity="v", mass="m"):
         """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
-        p = self.scheme.pass_named(name)
-        self._refresh(name, velocity=velocity, mass=mass)
-        sub = {"velocity": velocity, "mass": mass}
-        ins = tuple(self.f[sub.get(k, k)] for k in p.reads)
-        outs = tuple(self.f[sub.get(k, k)] for k in p.writes)
+        p, ins, outs = self._pass_arrays(name, velocity, mass)
         prm = self.kernel_params
         key = ("pass", name, np.dtype(self.dtype).str, type(self.params).__name__,
                int(self.params.kid))

@@ -1,4 +1,4 @@
-"""CUDA backend (numba-cuda): the passes of :mod:`sphles.physics.passes` as GPU kernels.
+"""CUDA backend (numba-cuda): the passes of the schemes (:mod:`sphles.schemes`) as GPU kernels.
 
 - The state lives on the device between steps; the host sees the per-step reduction
   (``summary``: series.csv, dt, state checks) and full fields only for snapshots and
@@ -12,7 +12,7 @@
   while max H + 2 d_max < R (d_max: largest displacement since the build), so it is rebuilt
   only every few steps.
 - Gather form, one thread per particle, no atomics on floating-point data.  Each pair's flux
-  is evaluated with the particle of the lower id as 'a' (physics.passes.force_pair), so the
+  is evaluated with the particle of the lower id as 'a' (schemes.wcmfm.passes.force_pair), so the
   two particles of a pair compute it bit for bit identically (FMA contraction by NVVM
   included) and receive exact negatives.
 - Kernels call the CPU-compiled physics functions; numba-cuda compiles them again as device

@@ -416,8 +416,11 @@ def write_report(study_dir, outdir=None):
     t5 = _tagged(runs, "5")
     if t5:
         page.h2("Figure 5: kinetic energy, dissipation and spectra")
+        methods = {r.config.get("scheme", {}).get("method", "wcmfm") for r, _ in t5}
+        title = ("WCMFM and WCMFM + SIGMA" if methods == {"wcmfm"}
+                 else "WCMFM and delta+-SPH, without and with SIGMA")
         page.figure(plot_energy_panels([r for r, _ in t5], outdir / "fig5_energy.png",
-                                       "WCMFM and WCMFM + SIGMA", [lab for _, lab in t5]),
+                                       title, [lab for _, lab in t5]),
                     "Fig. 5(a,b): e<sub>v</sub>(t) and &epsilon;<sub>t</sub>(t) against the "
                     "DNS.")
         p = plot_spectra_at([r for r, _ in t5], [lab for _, lab in t5],

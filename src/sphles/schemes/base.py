@@ -51,6 +51,22 @@ class Field:
         return (n,) if self.components == 1 else (n, self.components)
 
 
+#: Fields every scheme declares alike (the driver, the summary and the diagnostics read them).
+POSITION = Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)")
+VELOCITY = Field("v", 3, "conserved", snapshot="Velocities", doc="velocity")
+IDS = Field("ids", 1, "conserved", kind="int", snapshot="ParticleIDs",
+            doc="permanent label (lattice index at t = 0)")
+ACCELERATION = Field("acc", 3, "carried", snapshot="Acceleration",
+                     doc="dv/dt of the last evaluation")
+SHIFT = Field("du", 3, "carried", initial=0.0,
+              doc="shifting velocity of the last evaluation: the particle drifts with v + du "
+                  "(zero without scheme.shifting)")
+EDDY_VISCOSITY = Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initial=0.0,
+                       doc="eddy viscosity (never written without a model)")
+SIGNAL_VELOCITY = Field("vsig", 1, "derived", doc="largest pair signal velocity")
+PREDICTED_VELOCITY = Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation")
+
+
 @dataclass(frozen=True)
 class Pass:
     """A loop over particles (and their neighbours): the fields it reads and writes.

@@ -13,25 +13,24 @@ from typing import NamedTuple
 import numpy as np
 
 from ...kernels import kernel_id
-from ..base import Field, Pass, lattice_smoothing_length
+from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
+                    SIGNAL_VELOCITY, VELOCITY, Field, Pass, lattice_smoothing_length)
 from .passes import (VISCOUS_K_3D, rates_finish, rates_init, rates_pair, renormalisation_finish,
                      renormalisation_init, renormalisation_pair, volumes_finish)
 
 FIELDS = (
-    Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)"),
-    Field("v", 3, "conserved", snapshot="Velocities", doc="velocity"),
+    POSITION,
+    VELOCITY,
     Field("m", 1, "conserved", snapshot="Masses", doc="mass (constant)"),
-    Field("ids", 1, "conserved", kind="int", snapshot="ParticleIDs",
-          doc="permanent label (lattice index at t = 0)"),
+    IDS,
     Field("rho", 1, "conserved", snapshot="Density",
           doc="density, evolved by the continuity equation with the delta term"),
     Field("H", 1, "carried", snapshot="SmoothingLength",
           doc="kernel support radius (fixed: 2h of the delta-SPH literature)"),
-    Field("acc", 3, "carried", snapshot="Acceleration", doc="dv/dt of the last evaluation"),
+    ACCELERATION,
     Field("force", 3, "carried", doc="m dv/dt of the last evaluation"),
     Field("drho", 1, "carried", doc="drho/dt of the last evaluation"),
-    Field("du", 3, "carried", initial=0.0,
-          doc="shifting velocity of the last evaluation: the particle drifts with v + du"),
+    SHIFT,
     Field("vol", 1, "derived", doc="volume m / rho"),
     Field("h_inv", 1, "derived", doc="1/H"),
     Field("kappa", 1, "derived", snapshot="ConditionNumber",
@@ -39,12 +38,11 @@ FIELDS = (
     Field("grad_rho", 3, "derived", doc="renormalised density gradient <grad rho>^L"),
     Field("J", 9, "derived", snapshot="VelocityGradient",
           doc="renormalised velocity gradient, J[3a+b] = dv_a/dx_b"),
-    Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initial=0.0,
-          doc="eddy viscosity (never written without a model)"),
-    Field("vsig", 1, "derived", doc="largest pair signal velocity"),
+    EDDY_VISCOSITY,
+    SIGNAL_VELOCITY,
     Field("closure", 1, "derived",
           doc="kernel closure |sum_j grad_i W_ij V_j| / sum_j |grad_i W_ij| V_j"),
-    Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation"),
+    PREDICTED_VELOCITY,
     Field("rho_half", 1, "scratch", doc="density after the first half kick"),
 )
 

@@ -14,22 +14,20 @@ from ...physics.gradients import LIMITER_CONSTANTS
 from ...physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS
 from ...physics.riemann import UPWIND_SWITCHES
 from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
-from ..base import Field, Pass
+from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
+                    SIGNAL_VELOCITY, VELOCITY, Field, Pass)
 
 
 FIELDS = (
-    Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)"),
-    Field("v", 3, "conserved", snapshot="Velocities", doc="velocity"),
+    POSITION,
+    VELOCITY,
     Field("m", 1, "conserved", snapshot="Masses", doc="mass"),
-    Field("ids", 1, "conserved", kind="int", snapshot="ParticleIDs",
-          doc="permanent label (lattice index at t = 0)"),
+    IDS,
     Field("H", 1, "carried", snapshot="SmoothingLength", doc="kernel support radius"),
-    Field("acc", 3, "carried", snapshot="Acceleration", doc="dv/dt of the last evaluation"),
+    ACCELERATION,
     Field("force", 3, "carried", doc="M dv/dt: sum_j of the pair momentum fluxes"),
     Field("mdot", 1, "carried", doc="dm/dt (Eulerian frame; zero in the Lagrangian frame)"),
-    Field("du", 3, "carried", initial=0.0,
-          doc="shifting velocity of the last evaluation: the particle drifts with v + du "
-              "(zero without scheme.shifting)"),
+    SHIFT,
     Field("ngb_factor", 1, "carried", initial=1.0,
           doc="factor on N_ngb of the next H solve (1 to 2; more neighbours where E is "
               "ill-conditioned or the faces leak)"),
@@ -45,13 +43,12 @@ FIELDS = (
     Field("grad_p", 3, "derived", doc="limited pressure gradient"),
     Field("J", 9, "derived", snapshot="VelocityGradient",
           doc="limited velocity gradient, J[3a+b] = dv_a/dx_b"),
-    Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initial=0.0,
-          doc="eddy viscosity (never written without a model)"),
-    Field("vsig", 1, "derived", doc="largest pair signal velocity"),
+    EDDY_VISCOSITY,
+    SIGNAL_VELOCITY,
     Field("closure", 1, "derived",
           doc="face closure error |sum_j A_ij| / sum_j |A_ij| of the force pass"),
     Field("face_sum", 3, "derived", doc="face-closure vector sum_j A_ij of the force pass"),
-    Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation"),
+    PREDICTED_VELOCITY,
     Field("m_pred", 1, "scratch", doc="predicted mass (Eulerian frame)"),
     Field("m_half", 1, "scratch", doc="mass after the first half kick (Eulerian frame)"),
     Field("P_half", 3, "scratch", doc="momentum after the first half kick (Eulerian frame)"),

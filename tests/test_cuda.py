@@ -249,3 +249,20 @@ def test_delta_plus_sph_steps_match_cpu_and_conserve():
     scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
     p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
     assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
+
+
+def test_delta_plus_sph_float32_kernels_against_float64():
+    """The generic pass kernels' float32 variants (jit.real_source_variant of the factory
+    closures): three steps agree with the float64 CPU run to float32 round-off (measured
+    4e-7 of the velocity scale)."""
+    over = ['scheme.method="delta_plus_sph"', "fluid.eta=0.01"]
+    cpu = Simulation(load_config(None, BASE + over))
+    gpu = Simulation(load_config(None, BASE + over + ["run.backend=cuda",
+                                                      "run.precision=float32"]))
+    for _ in range(3):
+        cpu.step()
+        gpu.step(cpu.last_dt)
+    assert gpu.state.v.dtype == np.float32
+    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
+    dv = np.max(np.abs(cpu.state.v[ia] - gpu.state.v[ib])) / np.max(np.abs(cpu.state.v))
+    assert dv < 1e-5

@@ -176,8 +176,9 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                        "concentration gradient); negative: the law's default "
                                        "(wcmfm: lind 0.5, delta_plus 0.25, closure 0.25, the "
                                        "largest stable on a jittered lattice, "
-                                       "docs/noise_mitigation.md; delta_plus_sph: 2, Sun et "
-                                       "al. 2017)",
+                                       "docs/noise_mitigation.md; delta_plus_sph: 8, four "
+                                       "times Sun et al. 2017's as measured best, "
+                                       "docs/results.md)",
                                        hi=100.0),
         "shifting_velocity": Option(float, -1.0, "U_ref of the shifting velocity; negative: "
                                     "case.velocity", hi=1e6),

@@ -61,8 +61,11 @@ PASSES = (
     Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
 )
 
-#: A of du = -A U_ref H g: Sun et al. (2017)'s CFL Ma (2h)^2 per step of CFL h / c_0
-SHIFT_COEFFICIENT = 2.0
+#: A of du = -A U_ref H g.  Sun et al. (2017)'s CFL Ma (2h)^2 per step of CFL h / c_0 reads
+#: A = 2 here (uncertain by ~2: their h/dx = 2 against our 1.56); measured (docs/results.md)
+#: A = 8 brings the 2-D Taylor-Green decay at Re = 100 from +122 % to +21 % (32^2) and +4.4 %
+#: (64^2, second-order velocity error) and the 3-D e_v(10) at 24^3 from +10.6 % to +7.9 %
+SHIFT_COEFFICIENT = 8.0
 #: delta of the density diffusion (Antuono et al. 2010; Marrone et al. 2011)
 DENSITY_DIFFUSION = 0.1
 

@@ -107,7 +107,7 @@ def test_a_grid_rebuild_inside_the_step_keeps_the_predicted_state_in_order():
     half = 0.5 * dt
     be.kick(half)
     be.drift(dt)
-    gpu._neighbours()
+    gpu.update_neighbours()
     be.kick(half, out="v_pred")
     x_before = be.to_host(["x"])["x"].copy()
     be._build(be.R * 1.25)                  # what solve_density does when H is capped

@@ -98,7 +98,7 @@ class Simulation:
         if _restore is not None:
             self._restore(_restore)
             return
-        self._neighbours(force=True)
+        self.update_neighbours(force=True)
         self.evaluate("v")
         self._summarise()
 
@@ -206,8 +206,6 @@ class Simulation:
     def update_neighbours(self, force=False):
         """The backend's neighbour upkeep (rebuild where the particles moved too far)."""
         self.neighbour_call(self.backend.update_neighbours, force)
-
-    _neighbours = update_neighbours
 
     def check_density_solve(self, bad):
         if bad:

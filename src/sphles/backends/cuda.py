@@ -1198,14 +1198,11 @@ class CUDABackend(Backend):
                   else _make_particle_pass_kernel(p.functions[2]))
             kernel = cuda.jit(kernel_source(fn, self.dtype))
             _COMPILED[key] = kernel
-        blocks = max(1, (self.n + TPB - 1) // TPB)
-        t0 = time.perf_counter()
+        launch = kernel[max(1, (self.n + TPB - 1) // TPB), TPB]
         if p.pair:
-            kernel[blocks, TPB](self.f["x"], *self._walk(), ins, outs, prm, self.owned)
+            self._timed(name, launch, self.f["x"], *self._walk(), ins, outs, prm, self.owned)
         else:
-            kernel[blocks, TPB](ins, outs, prm, self.owned)
-        cuda.synchronize()
-        self.add_time(name, time.perf_counter() - t0)
+            self._timed(name, launch, ins, outs, prm, self.owned)
         self._stale(name, velocity=velocity, mass=mass)
 
     def advance(self, out, base, rate=None, h=0.0):

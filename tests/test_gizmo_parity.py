@@ -16,7 +16,7 @@ from sphles.physics.geometry import face_closure_error, neighbour_factor
 from sphles.physics.gradients import positivity_factor
 from sphles.physics.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
                                       stress_dot_area)
-from sphles.reference import gizmo_series
+from sphles.reference import GIZMO_RUNS, ensemble_mean, gizmo_series
 
 
 def _gizmo(J, Jj, dv, x, eta, A, dt, m=0.02, c=5.0):
@@ -232,3 +232,13 @@ def test_gizmo_reference_series_ship_with_the_package():
     assert g["t"][0] == 0.0 and abs(g["e_v"][0] - 0.125) < 1e-12
     with pytest.raises(ValueError):
         gizmo_series("nonsense")
+    for name in GIZMO_RUNS:                 # every listed run loads and starts at e_v = 1/8
+        s = gizmo_series(name)
+        assert s["t"][0] == 0.0 and abs(s["e_v"][0] - 0.125) < 1e-9, name
+        assert np.all(np.diff(s["t"]) > 0) and s["t"][-1] >= 10.0 - 1e-9, name
+    runs = [gizmo_series(f"gizmo_re100_n24_p25_jitter_{k}") for k in (1, 2, 3)]
+    t = np.linspace(0.0, 10.0, 101)
+    mean = ensemble_mean(runs, t)
+    each = np.array([np.interp(t, r["t"], r["e_v"]) for r in runs])
+    assert np.all(each.min(axis=0) <= mean) and np.all(mean <= each.max(axis=0))
+    assert abs(mean[10] - np.mean(each[:, 10])) < 1e-15

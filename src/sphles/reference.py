@@ -21,7 +21,13 @@ def dns_series(re):
 
 
 GIZMO_RUNS = ("gizmo_re100_n24_p25", "gizmo_re100_n24_gamma4", "gizmo_re1e4_n24_p25",
-              "gizmo_re1e4_n24_gamma4")
+              "gizmo_re1e4_n24_gamma4",
+              # 2026-12-17 (data/gizmo/README.md): rerun, viscosity off, tight neighbour
+              # number, and the ensembles of starts perturbed by case.jitter = 1e-6
+              "gizmo_re100_n24_p25_baseline", "gizmo_re100_n24_p25_viscoff",
+              "gizmo_re100_n24_p25_tightngb", "gizmo_re100_n24_p25_jitter_1",
+              "gizmo_re100_n24_p25_jitter_2", "gizmo_re100_n24_p25_jitter_3",
+              "gizmo_re100_n24_p25_viscoff_jitter_1", "gizmo_re100_n24_p25_viscoff_jitter_2")
 
 
 def gizmo_series(name):
@@ -31,3 +37,8 @@ def gizmo_series(name):
     path = resources.files("sphles") / "data" / "gizmo" / f"{name}.txt"
     d = np.loadtxt(str(path), comments="#")
     return {"t": d[:, 0], "e_v": d[:, 1]}
+
+
+def ensemble_mean(series, t):
+    """Mean over the runs ``series`` (dicts with 't', 'e_v') of e_v interpolated at t."""
+    return np.mean([np.interp(t, s["t"], s["e_v"]) for s in series], axis=0)

@@ -61,9 +61,18 @@ def kinetic(o):
     return 0.5 * float(np.sum(m[:, None] * o("v") ** 2)) / float(m.sum())
 
 
-def block_step(sim, blocks, D=LONG_STEP):
+def drift_smoothing_lengths(o, dt):
+    """GIZMO's drift of the kernel size (predict.c): H_i *= exp(div v_i dt / 3), the start
+    of the next H solve (which only iterates where N_eff left the tolerance band); div v_i
+    is the trace of the limited MLS velocity gradient here (GIZMO: its SPH estimate)."""
+    J = o("J")
+    f = np.clip((J[:, 0] + J[:, 4] + J[:, 8]) * dt, -1.5, 1.5)
+    o("H")[:] = o("H") * np.exp(f / 3.0)
+
+
+def block_step(sim, blocks, D=LONG_STEP, h_drift=False):
     """One step of D with the two-level hierarchy (module docstring); returns the fraction
-    of short-step particles."""
+    of short-step particles.  ``h_drift``: predict H as GIZMO's drift does."""
     be = sim.backend
     o = be.own
     d = 0.5 * D
@@ -74,6 +83,8 @@ def block_step(sim, blocks, D=LONG_STEP):
     o("v")[:] = vT + aT * np.where(F, 0.5 * d, 0.5 * D)
     vpred = vT + aT * d
     be.drift(d)
+    if h_drift:
+        drift_smoothing_lengths(o, d)
     if fast.any():
         vpred, aT, fast = resorted(o, (vpred, aT, fast), sim.update_neighbours)
         F = fast[:, None]
@@ -88,6 +99,8 @@ def block_step(sim, blocks, D=LONG_STEP):
     else:
         a_drift = aT
     be.drift(d)
+    if h_drift:
+        drift_smoothing_lengths(o, d)
     vpred = vpred + a_drift * d
     vpred, fast = resorted(o, (vpred, fast), sim.update_neighbours)
     F = fast[:, None]
@@ -112,6 +125,8 @@ def main():
     p.add_argument("--jitter", type=float, default=1e-6)
     p.add_argument("--eta", type=float, default=0.0)
     p.add_argument("--t-end", type=float, default=4.0)
+    p.add_argument("--h-drift", action="store_true",
+                   help="predict H before each H solve as GIZMO's drift does")
     p.add_argument("--long-step", type=float, default=LONG_STEP,
                    help="GIZMO's longest bin D (10/512 at Re = 100, 14/1024 at Re = 1e4)")
     p.add_argument("--set", action="append", default=[], help="extra override")
@@ -125,7 +140,7 @@ def main():
     o = sim.backend.own
     rows = [(0.0, kinetic(o), 0.0)]
     while sim.t < a.t_end - 1e-12:
-        frac = block_step(sim, a.mode == "blocks", a.long_step)
+        frac = block_step(sim, a.mode == "blocks", a.long_step, a.h_drift)
         rows.append((sim.t, kinetic(o), frac))
         if len(rows) % 25 == 0:
             print(f"t = {sim.t:.3f}  e_v = {rows[-1][1]:.6f}  short-step fraction {frac:.3f}",

@@ -2,6 +2,7 @@
 viscosity, the safeguards (positivity, more neighbours, leaky faces; the p* cap is in
 test_riemann.py), the initial-state check and the energy budget of series.csv."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -242,3 +243,40 @@ def test_gizmo_reference_series_ship_with_the_package():
     each = np.array([np.interp(t, r["t"], r["e_v"]) for r in runs])
     assert np.all(each.min(axis=0) <= mean) and np.all(mean <= each.max(axis=0))
     assert abs(mean[10] - np.mean(each[:, 10])) < 1e-15
+
+
+def _benchmark(name):
+    """Import benchmarks/<name>.py (not a package)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_snapshot_comparison_finds_a_run_equal_to_itself_and_a_changed_one_not(tmp_path):
+    """benchmarks/gizmo_snapshot_compare.py on sphles' own t = 0 snapshot of a jittered
+    lattice (GIZMO's layout): H, density and acceleration agree to round-off with the same
+    physics; with p_ref 25 instead of 6.25 the closure force p_ref sum_j A_ij of the jittered
+    faces changes the accelerations well beyond it (the comparison can fail)."""
+    from sphles.cli import main as cli_main
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    over = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=5", "fluid.eta=0.01"]
+    out = tmp_path / "run"
+    args = ["run", os.path.join(root, "examples/taylor_green_paper.toml"), "--output",
+            str(out), "--force", "--no-plot", "--set", "run.max_steps=1", "--set",
+            "run.snapshot_times=[0.0]", "--set", "run.progress_interval=1000"]
+    assert cli_main(args + [a for o in over for a in ("--set", o)]) == 0
+    snap = str(sorted(out.glob("snapshot_*.h5"))[0])
+    cmp = _benchmark("gizmo_snapshot_compare")
+    base = os.path.join(root, "examples/taylor_green_paper.toml")
+    same = cmp.compare(snap, over, base)
+    assert set(same) >= {"SmoothingLength", "Density", "Acceleration"}
+    for k, st in same.items():
+        assert st["max"] < 1e-10, (k, st)
+    assert abs(same["Acceleration"]["projection"] - 1.0) < 1e-12
+    other = cmp.compare(snap, over + ["fluid.p_ref=25.0"], base)
+    assert other["Acceleration"]["median"] > 1e-4
+    assert other["SmoothingLength"]["max"] < 1e-10       # geometry does not see p_ref

@@ -15,7 +15,8 @@ two-level hierarchy on sphles' own passes:
   T + D:     drift all; evaluate; close every particle's step
 
 (sphles recomputes every particle's density, gradients and H at the half step, where GIZMO
-keeps the long-step particles' from T, drifted: a difference of this emulation.)  With
+keeps the long-step particles' from T, drifted: a difference of this emulation; ``--stale``
+puts their MLS matrices and gradients back to those of T before the half-step forces.)  With
 ``--mode global`` every particle takes the step D, which is sphles' own KDK with the fixed
 step D (the control).  Writes runs/gizmo/<pair>_<name>/series.csv (t, e_v, fraction of
 short-step particles) for benchmarks/gizmo_compare.py --table.
@@ -70,9 +71,32 @@ def drift_smoothing_lengths(o, dt):
     o("H")[:] = o("H") * np.exp(f / 3.0)
 
 
-def block_step(sim, blocks, D=LONG_STEP, h_drift=False):
+#: what GIZMO's inactive (long-step) particles keep from their last active time at the half
+#: step (--stale): the MLS matrix and the limited gradients (their density and H it drifts,
+#: which the fresh values of the H solve approximate)
+STALE_FIELDS = ("B", "kappa", "fce", "grad_rho", "grad_p", "J")
+
+
+def evaluate_with_stale(sim, slow, saved, dt):
+    """WCMFM's evaluation (schemes/wcmfm/scheme.py) with the gradient-pass results of the
+    ``slow`` particles put back to ``saved`` before the force pass."""
+    be = sim.backend
+    sim.check_density_solve(sim.neighbour_call(be.solve_density))
+    be.volumes("m")
+    be.gradients("v_pred")
+    o = be.own
+    for k, old in zip(STALE_FIELDS, saved):
+        o(k)[slow] = old[slow]
+    be._stale(None, names=STALE_FIELDS)
+    sim.eddy_viscosity()
+    be.forces("v_pred", "m", dt)
+    sim._invalidate()
+
+
+def block_step(sim, blocks, D=LONG_STEP, h_drift=False, stale=False):
     """One step of D with the two-level hierarchy (module docstring); returns the fraction
-    of short-step particles.  ``h_drift``: predict H as GIZMO's drift does."""
+    of short-step particles.  ``h_drift``: predict H as GIZMO's drift does; ``stale``: the
+    long-step particles keep their MLS matrix and gradients at the half step (GIZMO)."""
     be = sim.backend
     o = be.own
     d = 0.5 * D
@@ -86,11 +110,16 @@ def block_step(sim, blocks, D=LONG_STEP, h_drift=False):
     if h_drift:
         drift_smoothing_lengths(o, d)
     if fast.any():
-        vpred, aT, fast = resorted(o, (vpred, aT, fast), sim.update_neighbours)
+        saved = tuple(o(k).copy() for k in STALE_FIELDS) if stale else ()
+        got = resorted(o, (vpred, aT, fast) + saved, sim.update_neighbours)
+        vpred, aT, fast, saved = got[0], got[1], got[2], got[3:]
         F = fast[:, None]
         o("v_pred")[:] = vpred
         be._stale(None, names=("v_pred",))
-        sim.evaluate("v_pred", dt=d)
+        if stale:
+            evaluate_with_stale(sim, ~fast, saved, d)
+        else:
+            sim.evaluate("v_pred", dt=d)
         a1 = o("acc").copy()
         v = o("v")
         v[fast] += a1[fast] * d                    # close the first short step, open the second
@@ -125,6 +154,8 @@ def main():
     p.add_argument("--jitter", type=float, default=1e-6)
     p.add_argument("--eta", type=float, default=0.0)
     p.add_argument("--t-end", type=float, default=4.0)
+    p.add_argument("--stale", action="store_true",
+                   help="long-step particles keep B and their gradients at the half step")
     p.add_argument("--h-drift", action="store_true",
                    help="predict H before each H solve as GIZMO's drift does")
     p.add_argument("--long-step", type=float, default=LONG_STEP,
@@ -140,7 +171,7 @@ def main():
     o = sim.backend.own
     rows = [(0.0, kinetic(o), 0.0)]
     while sim.t < a.t_end - 1e-12:
-        frac = block_step(sim, a.mode == "blocks", a.long_step, a.h_drift)
+        frac = block_step(sim, a.mode == "blocks", a.long_step, a.h_drift, a.stale)
         rows.append((sim.t, kinetic(o), frac))
         if len(rows) % 25 == 0:
             print(f"t = {sim.t:.3f}  e_v = {rows[-1][1]:.6f}  short-step fraction {frac:.3f}",

@@ -280,3 +280,23 @@ def test_snapshot_comparison_finds_a_run_equal_to_itself_and_a_changed_one_not(t
     other = cmp.compare(snap, over + ["fluid.p_ref=25.0"], base)
     assert other["Acceleration"]["median"] > 1e-4
     assert other["SmoothingLength"]["max"] < 1e-10       # geometry does not see p_ref
+
+
+def test_block_step_emulation_without_short_steps_is_the_fixed_step_leapfrog(cfg_factory):
+    """benchmarks/gizmo_block_steps.py: with every particle on the long bin (--mode global) a
+    block step is sphles' own kick-drift-kick with that fixed step, to round-off, also across
+    the neighbour-list rebuilds that re-sort the particles (the order of the ids changes)."""
+    bs = _benchmark("gizmo_block_steps")
+    over = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=2", "fluid.eta=0"]
+    D = 0.05
+    a, b = Simulation(cfg_factory(*over)), Simulation(cfg_factory(*over))
+    ids0 = b.backend.own("ids").copy()
+    for _ in range(12):
+        a.step(D)
+        bs.block_step(b, False, D)
+    assert not np.array_equal(b.backend.own("ids"), ids0)     # a re-sort happened
+    ia, ib = np.argsort(a.state.ids), np.argsort(b.state.ids)
+    for k in ("x", "v"):
+        A, B = getattr(a.state, k)[ia], getattr(b.state, k)[ib]
+        assert np.max(np.abs(A - B)) < 1e-12 * np.max(np.abs(A)), k
+    assert abs(b.t - a.t) < 1e-15

@@ -78,19 +78,23 @@ STALE_FIELDS = ("B", "kappa", "fce", "grad_rho", "grad_p", "J")
 
 
 def evaluate_with_stale(sim, slow, saved, dt):
-    """WCMFM's evaluation (schemes/wcmfm/scheme.py) with the gradient-pass results of the
-    ``slow`` particles put back to ``saved`` before the force pass."""
+    """The scheme's evaluation with the gradient-pass results of the ``slow`` particles put
+    back to ``saved`` right after the gradient pass (so before the force pass)."""
     be = sim.backend
-    sim.check_density_solve(sim.neighbour_call(be.solve_density))
-    be.volumes("m")
-    be.gradients("v_pred")
     o = be.own
-    for k, old in zip(STALE_FIELDS, saved):
-        o(k)[slow] = old[slow]
-    be._stale(None, names=STALE_FIELDS)
-    sim.eddy_viscosity()
-    be.forces("v_pred", "m", dt)
-    sim._invalidate()
+    gradients = be.gradients
+
+    def stale_gradients(velocity):
+        gradients(velocity)
+        for k, old in zip(STALE_FIELDS, saved):
+            o(k)[slow] = old[slow]
+        be._stale(None, names=STALE_FIELDS)
+
+    be.gradients = stale_gradients          # instance attribute: shadows the method
+    try:
+        sim.evaluate("v_pred", dt=dt)
+    finally:
+        del be.gradients
 
 
 def block_step(sim, blocks, D=LONG_STEP, h_drift=False, stale=False):

@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 
 from sphles import load_config
+from sphles.physics.eos import barotropic_pressure
 from sphles.runner import make_simulation
 
 #: datasets compared, with the sphles field each one is
@@ -58,11 +59,9 @@ def compare(path, overrides=(), base="examples/taylor_green_paper.toml"):
     out = {}
     for k, arr in ref.items():
         if k == "Pressure":
-            from sphles.physics.eos import barotropic_pressure
             fl = cfg.fluid
-            rho = sim.host("rho")[0][at]
-            ours = np.array([barotropic_pressure(r, fl.rho_ref, fl.p_ref, fl.c_s, fl.gamma)
-                             for r in rho])
+            ours = barotropic_pressure(sim.host("rho")[0][at], fl.rho_ref, fl.p_ref, fl.c_s,
+                                       fl.gamma)
         else:
             ours = sim.host(FIELDS[k])[0][at]
         theirs = arr[order]

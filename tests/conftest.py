@@ -12,6 +12,18 @@ import pytest
 from sphles import load_config
 
 
+def load_script(relative_path):
+    """Import a script of the repository that is not part of the package (benchmarks/,
+    validation/) as a module, by its path relative to the repository root."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / relative_path
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 @pytest.fixture
 def cfg_factory():
     """load_config(None, overrides) with short progress output."""

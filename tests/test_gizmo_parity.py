@@ -19,6 +19,8 @@ from sphles.physics.viscosity import (deviatoric_stress, gizmo_viscous_face_forc
                                       stress_dot_area)
 from sphles.reference import GIZMO_RUNS, ensemble_mean, gizmo_series
 
+from conftest import load_script
+
 
 def _gizmo(J, Jj, dv, x, eta, A, dt, m=0.02, c=5.0):
     r = float(np.linalg.norm(x))
@@ -246,14 +248,8 @@ def test_gizmo_reference_series_ship_with_the_package():
 
 
 def _benchmark(name):
-    """Import benchmarks/<name>.py (not a package)."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """benchmarks/<name>.py as a module."""
+    return load_script(f"benchmarks/{name}.py")
 
 
 def test_snapshot_comparison_finds_a_run_equal_to_itself_and_a_changed_one_not(tmp_path):

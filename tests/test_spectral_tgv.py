@@ -1,16 +1,12 @@
 """Checks of the pseudo-spectral reference solver (validation/spectral_tgv.py) against exact
 results: the 2-D Taylor-Green vortex, the energy balance, the t -> 0 series of the 3-D TGV,
 incompressibility and resolution convergence."""
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-_path = Path(__file__).resolve().parents[1] / "validation" / "spectral_tgv.py"
-_spec = importlib.util.spec_from_file_location("spectral_tgv", _path)
-spectral_tgv = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(spectral_tgv)
+from conftest import load_script
+
+spectral_tgv = load_script("validation/spectral_tgv.py")
 
 RE = 100.0
 NU = 1.0 / RE

@@ -232,3 +232,20 @@ def test_start_from_snapshot(tmp_path, capsys):
                        "--set", "run.t_end=0.05", "-o", str(tmp_path / "third")] + SMALL,
                       capsys)
     assert rc == 0, se
+
+
+@pytest.mark.parametrize("gamma", [1.0, 4.0])
+def test_snapshot_pressure_is_the_runs_eos(tmp_path, gamma):
+    """The Pressure dataset is p(rho) of the run's EOS (docs/method.md section 0): the
+    linear form for gamma = 1 and the Tait form otherwise, checked against the closed form."""
+    from sphles import load_config, Simulation
+    sim = Simulation(load_config(None, ["case.n=8", "scheme.n_ngb=64",
+                                        f"fluid.gamma={gamma}", "fluid.p_ref=6.25"]))
+    sim.step()  # a density field that is not uniform
+    d = read_snapshot(write_snapshot(tmp_path / "s.h5", sim))
+    rho = d["Density"].astype(np.float64)
+    assert np.ptp(rho) > 1e-6
+    fl = sim.cfg.fluid
+    B = fl.rho_ref * fl.c_s ** 2 / gamma
+    expected = fl.p_ref + B * ((rho / fl.rho_ref) ** gamma - 1.0)
+    np.testing.assert_allclose(d["Pressure"], expected, rtol=1e-12, atol=0)

@@ -14,6 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..physics.eos import barotropic_pressure
 from .atomic import atomic_path
 from .gather import gather_chunks, id_rows
 
@@ -63,7 +64,10 @@ def write_snapshot(path, sim):
                 for fd in shown:
                     v = block[fd.name]
                     g[fd.snapshot][a:b] = v.reshape(b - a, 3, 3) if fd.components == 9 else v
-                g["Pressure"][a:b] = fl.p_ref + fl.c_s ** 2 * (block["rho"] - fl.rho_ref)
+                # the run's EOS (the Tait form too), not the linear one alone
+                g["Pressure"][a:b] = barotropic_pressure(
+                    np.asarray(block["rho"], dtype=np.float64), fl.rho_ref, fl.p_ref,
+                    fl.c_s, fl.gamma)
 
             gather_chunks(comm, rows, arrays, n, write_block)
     return Path(path)

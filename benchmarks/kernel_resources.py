@@ -9,6 +9,11 @@ loads (bytes), the stack frame, and the float32 build's float64 and float32 arit
 instructions in the PTX (add/sub/mul/div/fma/sqrt/min/max/abs/neg/rcp/setp, conversions
 excluded), so that a float32 build that computes in float64 shows.  The budget that
 tests/test_kernel_resources.py holds the kernels to is ``KERNEL_BUDGET`` there.
+
+A run compiles its kernels with its configuration's switches (kernel, frame, Riemann solver,
+viscous limiter and average: ``scheme.SWITCHES``) as constants; measured are the kernels of
+the default configuration, of the one ``--set`` names (``--set scheme.frame=eulerian``), or
+with ``--generic`` the kernels with every code path (no run compiles those).
 """
 from __future__ import annotations
 
@@ -72,9 +77,19 @@ def ptxas_resources(ptx, cc, ptxas):
             "stack": int(stack.group(1)) if stack else 0}
 
 
-def compile_all(cc=(9, 0), names=None, models=("sigma",)):
+def configuration_switches(overrides=()):
+    """The switch constants a run of the default configuration with ``overrides``
+    ("section.key=value" strings) compiles its WCMFM kernels with."""
+    from sphles import load_config
+    from sphles.schemes import get_scheme
+    sc = get_scheme("wcmfm")
+    return sc.switch_values(sc.make_params(load_config(None, list(overrides)), None))
+
+
+def compile_all(cc=(9, 0), names=None, models=("sigma",), switches=None):
     """{(kernel, precision): PTX} for every kernel and the eddy-viscosity kernels of the
-    named SFS models."""
+    named SFS models; ``switches``: the configuration constants (None: those of the
+    default configuration; (): the generic kernels)."""
     os.environ["NUMBA_ENABLE_CUDASIM"] = "0"
     import numpy as np
     import numba.cuda.dispatcher as dispatcher
@@ -85,10 +100,13 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",)):
     dispatcher.get_current_device = lambda: StandInDevice()
     from sphles.backends import cuda as cb
     from sphles.sfs import get_model
+    if switches is None:
+        switches = configuration_switches()
     out = {}
     for real in (np.float64, np.float32):
         ptx = cb.compile_ptx_all(real, cc=cc, sfs_functions=[get_model(m).function
-                                                             for m in models], names=names)
+                                                             for m in models], names=names,
+                                 switches=switches)
         for k, p in ptx.items():
             out[(k, np.dtype(real).name)] = p
     # the generic passes of the second scheme (one kernel per pass: backends/cuda.py)
@@ -103,14 +121,14 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",)):
     return out
 
 
-def measure(cc=(9, 0), names=None, models=("sigma",)):
+def measure(cc=(9, 0), names=None, models=("sigma",), switches=None):
     """Rows {kernel, precision, registers, spill_stores, spill_loads, stack, f64_ops,
-    f32_ops} for every kernel and precision."""
+    f32_ops} for every kernel and precision (``switches``: see :func:`compile_all`)."""
     ptxas = ptxas_path()
     if ptxas is None:
         raise RuntimeError("no ptxas: pip install -e '.[cuda]' (nvidia-cuda-nvcc ships it)")
     rows = []
-    for (k, prec), ptx in compile_all(cc, names, models).items():
+    for (k, prec), ptx in compile_all(cc, names, models, switches).items():
         row = {"kernel": k, "precision": prec}
         row.update(ptxas_resources(ptx, cc, ptxas))
         row["f64_ops"], row["f32_ops"] = float_ops(ptx)
@@ -123,14 +141,21 @@ def main(argv=None):
     p.add_argument("--cc", default="9.0", help="compute capability (default 9.0: H100)")
     p.add_argument("--kernels", nargs="*", help="only these kernels (default: all)")
     p.add_argument("--json", help="also write the rows to this JSON file")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="the kernels of the default configuration with this override "
+                        "(repeatable)")
+    p.add_argument("--generic", action="store_true",
+                   help="the generic kernels (every code path, no switch a constant)")
     p.add_argument("--all-models", action="store_true",
                    help="the eddy-viscosity kernel of every built-in SFS model (default: sigma)")
     a = p.parse_args(argv)
     cc = tuple(int(c) for c in a.cc.split("."))
     models = ("sigma", "smagorinsky", "wale", "vreman") if a.all_models else ("sigma",)
-    rows = measure(cc, a.kernels, models)
+    switches = () if a.generic else configuration_switches(a.set)
+    rows = measure(cc, a.kernels, models, switches)
     print(f"sm_{cc[0]}{cc[1]}: registers / spill stores+loads (bytes) / stack; "
           "float32 build: f64 and f32 ops in the PTX")
+    print("switches: " + (", ".join(f"{k} = {v}" for k, v in switches) or "none (generic)"))
     print(f"{'kernel':28s} {'float64':>20s} {'float32':>20s} {'f32 build f64/f32 ops':>22s}")
     by = {(r["kernel"], r["precision"]): r for r in rows}
     for k in dict.fromkeys(r["kernel"] for r in rows):

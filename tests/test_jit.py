@@ -1,7 +1,10 @@
 """The compile policy's precision variants (jit.real_variant): a float32 build computes in
 float32, the float64 build is the function as written."""
+import math
+
 import numba
 import numpy as np
+import pytest
 
 from sphles.jit import real_variant
 from sphles.kernels import WENDLAND_C4, kernel_w_dw_inv
@@ -54,3 +57,74 @@ def test_float32_summary_keeps_float64_accumulators():
     ret = _return_type(v, args)
     assert all(t.dtype == numba.float64 for t in ret.types), ret
     assert np.allclose(s32, s64, rtol=1e-6, atol=0)
+
+
+# -- configuration variants (jit.source_variant with constants) -------------------------------
+def _pair_args(frame, riemann, kid, visc_limit):
+    """Arguments of flux.pair_flux for one disordered pair (a and b within each other's H)."""
+    rng = np.random.default_rng(3)
+    def state(v):
+        return (2e-3 + 1e-4 * v, 0.6, 1.0 + 0.01 * v, 6.25 + 0.25 * v, 0.1 * v, -0.2, 0.05,
+                2e-3, 1e-3, 5.0, 1.0 / 0.6)
+    def tup(k):
+        return tuple(rng.normal(size=k) * 0.1)
+    B = (300.0, 2.0, -1.0, 280.0, 0.5, 310.0)
+    dx, dy, dz = 0.05, -0.03, 0.02
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return (dx, dy, dz, r, 1.0 / r, kid,
+            state(1.0), B, tup(3), tup(3), tup(9), 1e-3,
+            state(-1.0), B, tup(3), tup(3), tup(9), 2e-3,
+            1e-2, 1, visc_limit, 0.5, 0.25, riemann, frame, 10.0, 1.0, 1.0, 0, 1.0, 0.0)
+
+
+
+@pytest.mark.parametrize("frame,riemann,visc_limit", [(0, 0, 2), (1, 1, 1), (0, 1, 0)])
+def test_configuration_variant_is_the_generic_function_at_those_switches(frame, riemann,
+                                                                         visc_limit):
+    """A variant with (frame, riemann, kid, visc_limit) as constants returns bit for bit what
+    the generic function returns for those switch values, and ignores the run-time values
+    of the switches it was specialised on (so the constants, not the arguments, decide)."""
+    from sphles.kernels import KERNEL_IDS
+    from sphles.physics import flux
+    kid = KERNEL_IDS["wendland_c4"]
+    consts = (("frame", frame), ("riemann", riemann), ("kid", kid), ("visc_limit", visc_limit))
+    v = real_variant(flux.pair_flux, numba.float64, consts)
+    assert v is not flux.pair_flux
+    generic = flux.pair_flux(*_pair_args(frame, riemann, kid, visc_limit))
+    assert v(*_pair_args(frame, riemann, kid, visc_limit)) == generic
+    other = _pair_args(1 - frame, 1 - riemann, KERNEL_IDS["cubic_spline"], (visc_limit + 1) % 3)
+    assert flux.pair_flux(*other) != generic          # the switches matter ...
+    assert v(*other) == generic                       # ... but the variant's are constants
+
+
+def test_constants_reach_the_callees_they_are_passed_to():
+    """The kernel id given to pair_flux's variant reaches the kernel functions it calls as a
+    constant of their own variants (the variant registry holds them)."""
+    from sphles import jit
+    from sphles.kernels import KERNEL_IDS, kernel_w_dw_inv
+    from sphles.physics import flux
+    kid = KERNEL_IDS["cubic_spline"]
+    real_variant(flux.pair_flux, numba.float64, (("kid", kid),))
+    assert (kernel_w_dw_inv.py_func, "float64", (("kid", kid),)) in jit._VARIANTS
+
+
+def test_a_specialised_parameter_must_not_be_assigned():
+    from sphles.jit import source_variant
+
+    def f(kid, r):
+        kid = kid + 1
+        return kid * r
+    with pytest.raises(ValueError, match="assigned"):
+        source_variant(f, None, (("kid", 1),))
+
+
+def test_a_loop_is_specialised_on_the_switches_it_reads_only():
+    """The density loop reads prm.kid only (itself and through the functions it passes the
+    record to): the other switches are dropped from its variant; the force loop reaches all
+    five through force_pair."""
+    from sphles.backends.cpu import density_loop, force_loop
+    from sphles.jit import used_constants
+    sw = (("prm.frame", 0), ("prm.kid", 3), ("prm.riemann", 0), ("prm.visc_limit", 2),
+          ("prm.visc_mode", 1))
+    assert used_constants(density_loop.py_func, sw) == (("prm.kid", 3),)
+    assert used_constants(force_loop.py_func, sw) == sw

@@ -59,6 +59,7 @@ def physics(fn):
 def loop(fn=None, *, parallel=True):
     """Compile a backend loop (``prange`` over particles when ``parallel``)."""
     def wrap(f):
+        _LOOPS[f] = parallel
         return numba.njit(cache=CACHE, fastmath=FASTMATH, parallel=parallel,
                           error_model="numpy")(f)
     return wrap(fn) if fn is not None else wrap
@@ -81,22 +82,58 @@ import textwrap as _textwrap
 
 #: py_func -> dispatcher of every function compiled with :func:`physics`.
 _PHYSICS = {}
-#: (function, type name) -> variant (a dispatcher for physics functions, a plain Python
-#: function for kernels).
+#: py_func -> the ``parallel`` flag of every loop compiled with :func:`loop`.
+_LOOPS = {}
+#: (function, type name, constants) -> variant (a dispatcher for physics functions and loops,
+#: a plain Python function for kernels).
 _VARIANTS = {}
 _MATH_FLOATS = {"pi", "e", "tau", "inf", "nan"}
 
 
-class _RealConstants(_ast.NodeTransformer):
-    """Wrap float constants in ``_real_(...)``; rename calls of physics functions."""
+class _Variant(_ast.NodeTransformer):
+    """Wrap float constants in ``_real_(...)`` (unless ``real`` is None: the float64 build);
+    replace the parameters named in ``consts`` ("name") and the attributes of record
+    parameters ("record.attr") by their values; direct calls of physics functions to their
+    variants, with the constants that reach their parameters."""
 
-    def __init__(self, namespace, rename):
+    def __init__(self, namespace, real, consts, params):
         self.ns = namespace
-        self.rename = rename
+        self.real = real
+        self.params = params
+        self.scalars = {k: v for k, v in consts.items() if "." not in k}
+        self.records = {}
+        for k, v in consts.items():
+            if "." in k:
+                rec, attr = k.split(".", 1)
+                self.records.setdefault(rec, {})[attr] = v
+        self.aliases = {}
 
     def _cast(self, node):
+        if self.real is None:
+            return node
         return _ast.copy_location(_ast.Call(_ast.Name("_real_", _ast.Load()), [node], []),
                                   node)
+
+    def _const(self, value, node):
+        c = _ast.copy_location(_ast.Constant(value), node)
+        c.sphles_specialised = True     # propagated into the callee it is passed to
+        return c
+
+    def _alias(self, name, consts):
+        key = (name, consts)
+        if key not in self.aliases:
+            alias = f"_v{len(self.aliases)}_{name}"
+            self.aliases[key] = alias
+            self.ns[alias] = real_variant(self.ns[name], self.real or numba.float64, consts)
+        return self.aliases[key]
+
+    def _passed(self, param, a):
+        """Constants of the callee's parameter ``param`` given the argument node ``a``."""
+        if getattr(a, "sphles_specialised", False):
+            return [(param, a.value)]
+        if isinstance(a, _ast.Name) and a.id in self.records and a.id in self.params:
+            return [(f"{param}.{k}", v) for k, v in self.records[a.id].items()]
+        return []
 
     def visit_Constant(self, node):
         if isinstance(node.value, float):
@@ -104,23 +141,46 @@ class _RealConstants(_ast.NodeTransformer):
         return node
 
     def visit_Call(self, node):
+        node.args = [self.visit(a) for a in node.args]
+        node.keywords = [self.visit(k) for k in node.keywords]
+        f = node.func
+        if isinstance(f, _ast.Name) and _physics_callee(self.ns.get(f.id)):
+            names = list(_inspect.signature(self.ns[f.id].py_func).parameters)
+            given = []
+            for k, a in enumerate(node.args):
+                if k < len(names):
+                    given += self._passed(names[k], a)
+            for kw in node.keywords:
+                given += self._passed(kw.arg, kw.value)
+            node.func = _ast.copy_location(
+                _ast.Name(self._alias(f.id, tuple(sorted(given))), _ast.Load()), f)
+            return node
         # float(x): "x in the run's real type" (an int or a float64 made a real)
-        if isinstance(node.func, _ast.Name) and node.func.id == "float":
-            node.func = _ast.copy_location(_ast.Name("_real_", _ast.Load()), node.func)
-        return self.generic_visit(node)
+        if isinstance(f, _ast.Name) and f.id == "float" and self.real is not None:
+            node.func = _ast.copy_location(_ast.Name("_real_", _ast.Load()), f)
+            return node
+        node.func = self.visit(f)
+        return node
 
     def visit_Name(self, node):
         if isinstance(node.ctx, _ast.Load):
-            if node.id in self.rename:
-                return _ast.copy_location(_ast.Name(self.rename[node.id], _ast.Load()), node)
+            if node.id in self.scalars and node.id in self.params:
+                return self._const(self.scalars[node.id], node)
+            if _physics_callee(self.ns.get(node.id)):
+                return _ast.copy_location(_ast.Name(self._alias(node.id, ()), _ast.Load()),
+                                          node)
             if isinstance(self.ns.get(node.id), float):
                 return self._cast(node)
         return node
 
     def visit_Attribute(self, node):
-        if (isinstance(node.value, _ast.Name) and self.ns.get(node.value.id) is _math
-                and node.attr in _MATH_FLOATS):
-            return self._cast(node)
+        v = node.value
+        if isinstance(v, _ast.Name):
+            if (v.id in self.records and v.id in self.params
+                    and node.attr in self.records[v.id] and isinstance(node.ctx, _ast.Load)):
+                return self._const(self.records[v.id][node.attr], node)
+            if self.ns.get(v.id) is _math and node.attr in _MATH_FLOATS:
+                return self._cast(node)
         return self.generic_visit(node)
 
 
@@ -128,42 +188,110 @@ def _physics_callee(value):
     return getattr(value, "py_func", None) in _PHYSICS
 
 
-def real_source_variant(fn, real, extra=None):
+def source_variant(fn, real=None, consts=(), extra=None):
     """A plain Python function: ``fn`` recompiled from its source with float constants of
-    type ``real`` (a numba type, e.g. ``numba.float32``) and physics calls directed to their
-    variants.  ``extra``: names to resolve in place of ``fn``'s globals/closure (a factory's
-    closure variables)."""
+    type ``real`` (a numba type, e.g. ``numba.float32``; None or float64: as written), the
+    constants ``consts`` ((key, value) pairs: key "name" a parameter, "record.attr" an
+    attribute of the parameter ``record``, e.g. "prm.frame") in place of what they name,
+    and physics calls directed to their variants: of the same type, with the constants that
+    reach their parameters (a substituted value passed on, or the record passed on whole).
+    ``extra``: names to resolve in place of ``fn``'s globals/closure (a factory's closure
+    variables).
+
+    The constants are configuration switches (frame, Riemann solver, kernel id, ...): as
+    compile-time constants their branches fold away, so the pair functions of one
+    configuration are the code that configuration runs and nothing else."""
+    if real == numba.float64:
+        real = None
+    consts = dict(consts)
     ns = dict(fn.__globals__)
     if fn.__closure__:
         ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
     ns.update(extra or {})
     tree = _ast.parse(_textwrap.dedent(_inspect.getsource(fn)))
     fdef = tree.body[0]
-    used = {n.id for n in _ast.walk(fdef) if isinstance(n, _ast.Name)}
-    rename = {}
-    for name in sorted(used):
-        if _physics_callee(ns.get(name)):
-            alias = f"_real_{name}"
-            rename[name] = alias
-            ns[alias] = real_variant(ns[name], real)
+    a = fdef.args
+    params = {p.arg for p in a.posonlyargs + a.args + a.kwonlyargs}
+    stored = {n.id for n in _ast.walk(fdef) if isinstance(n, _ast.Name)
+              and isinstance(n.ctx, _ast.Store)}
+    named = {k.split(".", 1)[0] for k in consts} & params
+    if stored & named:
+        raise ValueError(f"{fn.__name__}: a specialised parameter is assigned to: "
+                         f"{sorted(stored & named)}")
     fdef.decorator_list = []
-    tree = _ast.fix_missing_locations(_RealConstants(ns, rename).visit(tree))
+    tree = _ast.fix_missing_locations(_Variant(ns, real, consts, params).visit(tree))
     # a name of its own: numba's on-disk cache indexes a function by file and name
-    fdef.name = f"{fdef.name}__{real}"
+    fdef.name = f"{fdef.name}__{real or 'float64'}" + "".join(
+        f"__{k.replace('.', '_')}{v}" for k, v in sorted(consts.items()))
     ns["_real_"] = real
     exec(compile(tree, _inspect.getsourcefile(fn), "exec"), ns)
     return ns[fdef.name]
 
 
-def real_variant(fn, real):
-    """The variant of a physics function (a dispatcher) for particle data of numba type
-    ``real``: ``fn`` itself for float64."""
-    if real == numba.float64:
+def real_source_variant(fn, real, extra=None):
+    """:func:`source_variant` with the float constants of type ``real`` only."""
+    return source_variant(fn, real, (), extra)
+
+
+_RECORD_USES = {}
+
+
+def record_uses(fn, record):
+    """The attributes of ``fn``'s parameter ``record`` that ``fn`` reads, itself or in the
+    physics functions it passes the record to (a set; ``fn`` a plain Python function)."""
+    key = (fn, record)
+    if key in _RECORD_USES:
+        return _RECORD_USES[key]
+    _RECORD_USES[key] = set()               # a recursion sees nothing more
+    ns = dict(fn.__globals__)
+    if fn.__closure__:
+        ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    uses = set()
+    for node in _ast.walk(_ast.parse(_textwrap.dedent(_inspect.getsource(fn)))):
+        if (isinstance(node, _ast.Attribute) and isinstance(node.value, _ast.Name)
+                and node.value.id == record):
+            uses.add(node.attr)
+        elif (isinstance(node, _ast.Call) and isinstance(node.func, _ast.Name)
+              and _physics_callee(ns.get(node.func.id))):
+            callee = ns[node.func.id].py_func
+            names = list(_inspect.signature(callee).parameters)
+            passed = [names[k] for k, a in enumerate(node.args) if k < len(names)
+                      and isinstance(a, _ast.Name) and a.id == record]
+            passed += [kw.arg for kw in node.keywords
+                       if isinstance(kw.value, _ast.Name) and kw.value.id == record]
+            for q in passed:
+                uses |= record_uses(callee, q)
+    _RECORD_USES[key] = uses
+    return uses
+
+
+def used_constants(fn, consts):
+    """``consts`` less the record attributes ``fn`` never reads (see :func:`record_uses`):
+    a loop that reads only ``prm.kid`` has one variant per kernel, not one per
+    configuration."""
+    out = []
+    for k, v in consts:
+        if "." in k:
+            rec, attr = k.split(".", 1)
+            if attr not in record_uses(fn, rec):
+                continue
+        out.append((k, v))
+    return tuple(sorted(out))
+
+
+def real_variant(fn, real, consts=()):
+    """The variant of a physics function or loop (a dispatcher) for particle data of numba
+    type ``real`` and the configuration constants ``consts`` ((name, value) pairs, see
+    :func:`source_variant`; those it never reads are dropped): ``fn`` itself for float64
+    without constants."""
+    consts = used_constants(fn.py_func, consts)
+    if real == numba.float64 and not consts:
         return fn
-    key = (fn.py_func, str(real))
+    key = (fn.py_func, str(real), consts)
     v = _VARIANTS.get(key)
     if v is None:
-        v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy")(
-            real_source_variant(fn.py_func, real))
+        parallel = _LOOPS.get(fn.py_func)
+        v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy",
+                       parallel=bool(parallel))(source_variant(fn.py_func, real, consts))
         _VARIANTS[key] = v
     return v

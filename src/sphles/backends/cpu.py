@@ -16,7 +16,7 @@ import numpy as np
 from numba import prange
 
 from .. import neighbours as nb
-from ..jit import FASTMATH, loop, physics
+from ..jit import FASTMATH, loop, physics, real_variant
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
 from ..physics.passes import (conservative_kick, displacement_squared, drift, filter_width,
@@ -481,6 +481,11 @@ class CPUBackend(Backend):
         self.list_builds = 0
         self._max_row = 0
         self._R = self._x_built = self._cap = None
+        # the scheme's loops with the configuration's switches as compile-time constants
+        sw = self.scheme.switch_values(params)
+        self._density_loop = real_variant(density_loop, numba.float64, sw)
+        self._gradient_loop = real_variant(gradient_loop, numba.float64, sw)
+        self._force_loop = real_variant(force_loop, numba.float64, sw)
 
     # -- data ----------------------------------------------------------------------------------
     def upload(self, arrays):
@@ -564,8 +569,8 @@ class CPUBackend(Backend):
             f, nl = self.f, self.neighbours
             self._refresh("density")
             t1 = time.perf_counter()
-            bad = density_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], self._cap,
-                               f["ngb_factor"], f["n"], self.params)
+            bad = self._density_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"],
+                                     self._cap, f["ngb_factor"], f["n"], self.params)
             self.add_time("smoothing_length", time.perf_counter() - t1)
             bad = self._max(int(bad))          # any rank's failure makes all ranks retry
             self._stale("density")
@@ -585,9 +590,9 @@ class CPUBackend(Backend):
         self._refresh("gradients", velocity=velocity)
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
-        gradient_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["rho"], f[velocity],
-                      self.params, f["B"], f["kappa"], f["grad_rho"], f["grad_p"], f["J"],
-                      f["fce"], f["ngb_factor"])
+        self._gradient_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["H"], f["rho"],
+                            f[velocity], self.params, f["B"], f["kappa"], f["grad_rho"],
+                            f["grad_p"], f["J"], f["fce"], f["ngb_factor"])
         self.add_time("gradients", time.perf_counter() - t0)
         self._stale("gradients", velocity=velocity)
 
@@ -613,12 +618,12 @@ class CPUBackend(Backend):
         self._refresh("forces", velocity=velocity, mass=mass)
         f, nl = self.f, self.neighbours
         t0 = time.perf_counter()
-        force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"], f["h_inv"],
-                   f["vol"],
-                   f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"], f["J"],
-                   f["eta_sfs"], f[mass], f["fce"], with_step(self.params, float(dt)),
-                   self._fbuf, self._vbuf, f["force"], f["vsig"], f["mdot"], f["acc"],
-                   f["closure"], f["face_sum"])
+        self._force_loop(f["x"], self.box, nl.start, nl.end, nl.nbr, f["ids"], f["H"],
+                         f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"],
+                         f["grad_p"], f["J"], f["eta_sfs"], f[mass], f["fce"],
+                         with_step(self.params, float(dt)), self._fbuf, self._vbuf,
+                         f["force"], f["vsig"], f["mdot"], f["acc"], f["closure"],
+                         f["face_sum"])
         self.add_time("forces", time.perf_counter() - t0)
         self._stale("forces", velocity=velocity, mass=mass)
         self.pair_count = nl.entries

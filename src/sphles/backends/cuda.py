@@ -33,7 +33,7 @@ import numpy as np
 from numba import cuda, types
 
 from .. import neighbours as nb
-from ..jit import physics, real_source_variant, real_variant
+from ..jit import physics, real_variant, source_variant, used_constants
 from ..physics.geometry import minimum_image
 from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
                                   closure_gradient, mitigation_pair, mitigation_state,
@@ -689,16 +689,18 @@ def _k_copy1(src, dst):
         dst[i] = src[i]
 
 
-def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None):
+def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None, switches=()):
     """PTX of every kernel (or of those in ``names``) for particle data of type ``real``
-    (no GPU needed; nested device functions ask numba-cuda for the current device, see
-    tests/test_cuda.py).  Returns {name: ptx}."""
+    and the configuration ``switches`` ((name, value) pairs of SchemeParams'
+    scheme.SWITCHES, the constants a run compiles its kernels with; none: the generic
+    kernels).  No GPU needed (nested device functions ask numba-cuda for the current
+    device, see tests/test_cuda.py).  Returns {name: ptx}."""
     out = {}
     for name, (fn, kinds) in KERNELS.items():
         if names and name not in names:
             continue
-        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real),
-                                        cc=cc)
+        out[name], _ = cuda.compile_ptx(kernel_source(fn, real, switches),
+                                        signature(kinds, real), cc=cc)
     for model in sfs_functions:
         fn = kernel_source(_make_eddy_viscosity_kernel(model), real)
         out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
@@ -821,12 +823,18 @@ def generic_pass_ptx(scheme, params, real=np.float64, cc=(9, 0)):
     return out
 
 
-def kernel_source(fn, real):
+def kernel_source(fn, real, switches=()):
     """The kernel function for particle data of type ``real``: as written for float64; for
-    float32 recompiled with float32 constants and the physics functions' float32 variants
-    (jit.real_source_variant), so that a float32 build computes in float32."""
+    float32 recompiled with float32 constants and the physics functions' float32 variants,
+    so that a float32 build computes in float32; with ``switches`` ((name, value) pairs)
+    the record's switches ``prm.<name>`` are compile-time constants of the kernel and of
+    the physics functions they reach (jit.source_variant), for a kernel that reads the
+    record."""
     t = numba.from_dtype(np.dtype(real))
-    return fn if t == types.float64 else real_source_variant(fn, t)
+    switches = used_constants(fn, switches)
+    if t == types.float64 and not switches:
+        return fn
+    return source_variant(fn, t, switches)
 
 
 def _same_type(actual, declared):
@@ -899,14 +907,17 @@ class CUDABackend(Backend):
         """The compiled kernel and its declared signature; compiled once per process for
         each precision (and SFS model), on first use."""
         model = self.sfs_function if name == "eddy_viscosity" else None
-        key = (name, np.dtype(self.dtype).str, model, type(self.params).__name__)
+        # the configuration's switches that the kernel reads are constants of its build
+        switches = () if model is not None else used_constants(
+            KERNELS[name][0], self.scheme.switch_values(self.params))
+        key = (name, np.dtype(self.dtype).str, model, type(self.params).__name__, switches)
         k = _COMPILED.get(key)
         if k is None:
             if model is not None:
                 fn, kinds = _make_eddy_viscosity_kernel(model), EDDY_VISCOSITY_KINDS
             else:
                 fn, kinds = KERNELS[name]
-            fn = kernel_source(fn, self.dtype)
+            fn = kernel_source(fn, self.dtype, switches)
             sig = signature(kinds, self.dtype, numba.typeof(self.kernel_params))
             if SIMULATOR:
                 kernel = cuda.jit(fn)

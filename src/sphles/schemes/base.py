@@ -104,6 +104,16 @@ class Scheme:
     backends: tuple = ("cpu", "cuda")
     initial_fields: Callable | None = None   # (cfg, state, n_total, box) -> {name: array}
     extra: dict = field(default_factory=dict)
+    #: Integer fields of the parameter record that select code paths of the pair functions
+    #: (kernel, frame, Riemann solver, ...): backends compile the scheme's own loops with
+    #: their values as compile-time constants (jit.source_variant).
+    switches: tuple = ()
+
+    def switch_values(self, params):
+        """(("prm.<name>", value), ...) of :attr:`switches` for this parameter record: the
+        constants (jit.source_variant) of a loop or kernel whose record parameter is
+        ``prm``."""
+        return tuple((f"prm.{k}", int(getattr(params, k))) for k in self.switches)
 
     def field_named(self, name):
         return next(f for f in self.fields if f.name == name)

@@ -123,6 +123,12 @@ class SchemeParams(NamedTuple):
     density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
 
 
+#: The fields of SchemeParams that select code paths of the pair functions; the backends
+#: compile the density, gradient and force loops with them as constants, so that a run's
+#: loops hold its configuration's branches only (jit.source_variant).
+SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode")
+
+
 def make_params(cfg, sfs_model) -> SchemeParams:
     """Bind the configuration's constants once."""
     sc, fl = cfg.scheme, cfg.fluid

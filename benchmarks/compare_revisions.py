@@ -39,7 +39,7 @@ def bench(src, n, steps, out):
     return case["seconds_per_step"], case["seconds_per_pass"]
 
 
-def in_process(base_src, n, rounds, steps, threads):
+def in_process(base_src, n, rounds, steps, threads, overrides=()):
     """Alternate single steps of the base revision (imported as ``sphles_base``) and of this
     tree in one process; returns {name: [per-step seconds]} and per-pass lists."""
     import importlib
@@ -55,7 +55,8 @@ def in_process(base_src, n, rounds, steps, threads):
             cfgm = importlib.import_module(name + ".config")
             integ = importlib.import_module(name + ".integrate")
             # each revision's own defaults, as `sphles bench` (the subprocess mode) runs
-            cfg = cfgm.load_config(None, [f"case.n={n}", f"run.threads={threads}"])
+            cfg = cfgm.load_config(None, [f"case.n={n}", f"run.threads={threads}",
+                                          *overrides])
             sims[name] = integ.Simulation(cfg)
             sims[name].step()                       # compile and warm up
         steps_t = {k: [] for k in sims}
@@ -79,9 +80,14 @@ def main():
     p.add_argument("--steps", type=int, default=5)
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--threads", type=int, default=0, help="threads (in-process; 0: all)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a configuration override for both revisions (with --in-process; "
+                        "e.g. scheme.method=\"delta_plus_sph\"), repeatable")
     p.add_argument("--in-process", action="store_true",
                    help="both revisions in one process, single steps alternated")
     a = p.parse_args()
+    if a.set and not a.in_process:
+        p.error("--set needs --in-process")
     if a.in_process:
         with tempfile.TemporaryDirectory() as tmp:
             wt = Path(tmp) / "base"
@@ -89,7 +95,8 @@ def main():
                             a.base], check=True, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL)
             try:
-                st, ps = in_process(wt / "src", a.n, a.rounds, a.steps, a.threads)
+                st, ps = in_process(wt / "src", a.n, a.rounds, a.steps, a.threads,
+                                    a.set)
             finally:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                                 str(wt)], check=False)

@@ -165,3 +165,60 @@ def test_configuration_refuses_what_delta_plus_lacks(cfg_factory):
         cfg_factory(DP, 'scheme.frame="eulerian"')
     with pytest.raises(ConfigError, match="delta_plus"):
         cfg_factory(DP, 'scheme.shifting="closure"')
+
+
+def test_stress_viscous_operator_converges_on_a_shear_wave(cfg_factory):
+    """scheme.viscous_operator = "stress" (and "stress_residual", the same plus the pair sum
+    on the residual of the linear field) on the lattice shear wave of the test above, along
+    an axis and along the diagonal: the divergence of the renormalised-gradient stress is a
+    pure sine whose factor on -nu k^2 v_x tends to 1 at second order in the particle
+    spacing (measured 0.921 / 0.962 / 0.976 along the axis at 16^3 / 24^3 / 32^3, 0.852 /
+    0.929 / 0.958 along the diagonal), while the Monaghan-Cleary sum keeps its lattice factor
+    (0.882 / 0.889 / 0.892 and 1.118 / 1.133 / 1.138): its error does not fall with the
+    resolution at fixed N_ngb.  Momentum is conserved to round-off on disordered particles
+    (the pair force is antisymmetric bit for bit)."""
+    def factor(n, op, diagonal):
+        cfg = cfg_factory(DP, "case.name=uniform", f"case.n={n}", "fluid.eta=1.0",
+                          'scheme.shifting="none"', f'scheme.viscous_operator="{op}"')
+        st = make_initial_state(cfg)
+        k = 2 * math.pi / st.box[1]
+        st.v[:] = 0.0
+        s2 = math.sqrt(2.0)
+        if diagonal:    # v along (1, -1, 0)/sqrt 2, varying along (1, 1, 0): |k|^2 = 2 k^2
+            ph = k * (st.x[:, 0] + st.x[:, 1])
+            st.v[:, 0] = np.sin(ph) / s2
+            st.v[:, 1] = -np.sin(ph) / s2
+        else:
+            st.v[:, 0] = np.sin(k * st.x[:, 1])
+        sim = Simulation(cfg, state=st)
+        x = sim.state.x
+        if diagonal:
+            expect = -2 * k * k * np.sin(k * (x[:, 0] + x[:, 1])) / s2
+        else:
+            expect = -k * k * np.sin(k * x[:, 1])
+        f = np.sum(sim.acc[:, 0] * expect) / np.sum(expect * expect)
+        assert np.max(np.abs(sim.acc[:, 0] - f * expect)) < 1e-10 * np.max(np.abs(expect))
+        return f
+    for diagonal in (False, True):
+        e16, e24 = (abs(factor(n, "stress", diagonal) - 1.0) for n in (16, 24))
+        # second order: (24/16)^2 = 2.25 (measured 2.06 and 2.08)
+        assert e16 / e24 > 1.8, (diagonal, e16, e24)
+        # with the pair sum on the residual: 0.968 / 0.983 (axis), 0.960 / 0.979 (diagonal)
+        r16, r24 = (abs(factor(n, "stress_residual", diagonal) - 1.0) for n in (16, 24))
+        assert r16 / r24 > 1.6 and r16 < e16, (diagonal, r16, r24)
+        m16, m24 = (abs(factor(n, "monaghan_cleary", diagonal) - 1.0) for n in (16, 24))
+        assert m16 / m24 < 1.1, (diagonal, m16, m24)
+    for op in ("stress", "stress_residual"):
+        cfg = cfg_factory(DP, "case.name=uniform", "case.n=8", "case.jitter=0.5",
+                          "fluid.eta=0.05", f'scheme.viscous_operator="{op}"', "fluid.c_s=1.0")
+        st = make_initial_state(cfg)
+        st.v = np.random.default_rng(5).normal(size=st.v.shape) * 0.2
+        sim = Simulation(cfg, state=st)
+        p0 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+        scale = float(np.sum(sim.state.m * np.linalg.norm(sim.state.v, axis=1)))
+        for _ in range(10):
+            sim.step()
+        p1 = (sim.state.m[:, None] * sim.state.v).sum(axis=0)
+        assert np.max(np.abs(p1 - p0)) < 1e-13 * scale, op
+    with pytest.raises(ConfigError, match="viscous_operator"):
+        cfg_factory('scheme.viscous_operator="stress"')

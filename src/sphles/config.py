@@ -139,6 +139,17 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                   "configurations mean energy/none",
                                   choices=("gizmo", "energy", "none"),
                                   legacy={True: "energy", False: "none"}),
+        "viscous_operator": Option(str, "auto", "delta_plus_sph's viscous term: auto (the "
+                                   "method's own: monaghan_cleary), monaghan_cleary (K V_i "
+                                   "sum_j mu_ij (v_ij . x_ij / r^2) grad W V_j, K = 10, the "
+                                   "literature's) or stress (V_i sum_j V_j (tau_i + tau_j) . "
+                                   "grad W, tau = mu (J + J^T - 2/3 tr J) from the renormalised "
+                                   "velocity gradient: no lattice factor) or stress_residual "
+                                   "(stress plus the Monaghan-Cleary sum on u_j - u_i less "
+                                   "(J_i + J_j)/2 . x_ij, which damps particle-scale modes; "
+                                   "docs/method.md section 6d); wcmfm takes auto only",
+                                   choices=("auto", "monaghan_cleary", "stress",
+                                            "stress_residual")),
         "upwind_scale": Option(float, 1.0, "z in [0, 1]: scales the reconstructed velocity jump "
                                "of the face's Riemann problem, i.e. the O(rho c_s) upwind "
                                "dissipation (Thornber et al. 2008; docs/method.md section 4; "
@@ -372,6 +383,10 @@ def _cross_checks(cfg: Config):
                               "'auto', 'none' or 'delta_plus'")
         if sc.frame != "lagrangian":
             raise ConfigError(f"scheme.frame = {sc.frame!r}: delta_plus_sph is Lagrangian")
+    elif sc.viscous_operator != "auto":
+        raise ConfigError(f"scheme.viscous_operator = {sc.viscous_operator!r} is "
+                          "delta_plus_sph's (wcmfm's viscous flux is set by "
+                          "scheme.viscous_limiter)")
     elif cfg.scheme.shifting not in ("auto", "none") and cfg.scheme.frame == "eulerian":
         raise ConfigError(f"scheme.shifting = {cfg.scheme.shifting!r} needs scheme.frame = "
                           "\"lagrangian\": particles of the Eulerian frame do not move")

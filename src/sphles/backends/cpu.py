@@ -652,13 +652,16 @@ class CPUBackend(Backend):
         """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
         p, ins, outs = self._pass_arrays(name, velocity, mass)
         t0 = time.perf_counter()
+        # the scheme's switches that the pass's functions read are constants of their build
+        sw = self.scheme.switch_values(self.params)
+        fns = tuple(f if f is None else real_variant(f, numba.float64, sw) for f in p.functions)
         if p.pair:
             nl = self.neighbours
-            pair_pass_loop(*p.functions, self.params.kid)(
+            pair_pass_loop(*fns, self.params.kid)(
                 self.f["x"], self.box, nl.start, nl.end, nl.nbr, ins, outs, self.params)
             self.pair_count = nl.entries
         else:
-            particle_pass_loop(p.functions[2])(self.n_own, ins, outs, self.params)
+            particle_pass_loop(fns[2])(self.n_own, ins, outs, self.params)
         self.add_time(name, time.perf_counter() - t0)
         self._stale(name, velocity=velocity, mass=mass)
 

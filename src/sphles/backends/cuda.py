@@ -818,8 +818,8 @@ def generic_pass_ptx(scheme, params, real=np.float64, cc=(9, 0)):
         else:
             fn = _make_particle_pass_kernel(p.functions[2])
             sig = (ins, outs, rec, kt["i1"])
-        out[f"{scheme.name}.{p.name}"], _ = cuda.compile_ptx(kernel_source(fn, real), sig,
-                                                              cc=cc)
+        out[f"{scheme.name}.{p.name}"], _ = cuda.compile_ptx(
+            kernel_source(fn, real, scheme.switch_values(params)), sig, cc=cc)
     return out
 
 
@@ -1201,13 +1201,14 @@ class CUDABackend(Backend):
         """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
         p, ins, outs = self._pass_arrays(name, velocity, mass)
         prm = self.kernel_params
+        sw = self.scheme.switch_values(self.params)
         key = ("pass", name, np.dtype(self.dtype).str, type(self.params).__name__,
-               int(self.params.kid))
+               int(self.params.kid), sw)
         kernel = _COMPILED.get(key)
         if kernel is None:
             fn = (_make_pair_pass_kernel(*p.functions, self.params.kid) if p.pair
                   else _make_particle_pass_kernel(p.functions[2]))
-            kernel = cuda.jit(kernel_source(fn, self.dtype))
+            kernel = cuda.jit(kernel_source(fn, self.dtype, sw))
             _COMPILED[key] = kernel
         launch = kernel[max(1, (self.n + TPB - 1) // TPB), TPB]
         if p.pair:

@@ -42,9 +42,15 @@ from ...physics.flux import signal_velocity
 from ...physics.geometry import mls_apply, mls_inverse
 from ...physics.mitigation import DELTA_PLUS_N, DELTA_PLUS_R, shift_reference_weight_inv, \
     shift_velocity
+from ...physics.passes import row9
 
 #: K of the Monaghan-Cleary viscous term in three dimensions, 2 (d + 2)
 VISCOUS_K_3D = 10.0
+#: ``scheme.viscous_operator`` of delta+-SPH: the Monaghan-Cleary pair term (the
+#: literature's) or the symmetric divergence of the renormalised-gradient stress
+VISCOUS_MONAGHAN_CLEARY, VISCOUS_STRESS, VISCOUS_STRESS_RESIDUAL = 0, 1, 2
+VISCOUS_OPERATORS = {"monaghan_cleary": VISCOUS_MONAGHAN_CLEARY, "stress": VISCOUS_STRESS,
+                     "stress_residual": VISCOUS_STRESS_RESIDUAL}
 
 
 # -- volumes: V_i = m_i / rho_i --------------------------------------------------------------
@@ -141,7 +147,7 @@ def renormalisation_finish(acc, ins, outs, i, prm):
 @physics
 def particle_state(ins, k, prm):
     """(V, rho, p, vx, vy, vz, <grad rho>^L (3), mu, c, H) of particle k."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
     r = rho[k]
     return (vol[k], r, barotropic_pressure(r, prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma),
             v[k, 0], v[k, 1], v[k, 2], grho[k, 0], grho[k, 1], grho[k, 2],
@@ -189,20 +195,88 @@ def rates_init(ins, i, prm):
 @physics
 def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     """Add neighbour j, r < max(H_i, H_j)."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
     Si, d, fx, fy, fz, vs = acc
     hm = max(Si[11], H[j])
     if r2 <= 0.0 or r2 >= hm * hm:
         return acc
-    dd, px, py, pz, w = delta_plus_pair(dx, dy, dz, r2, Si, particle_state(ins, j, prm), prm,
-                                        kid)
+    Sj = particle_state(ins, j, prm)
+    dd, px, py, pz, w = delta_plus_pair(dx, dy, dz, r2, Si, Sj, prm, kid)
+    if prm.viscous_operator != VISCOUS_MONAGHAN_CLEARY:
+        Ji = row9(J, i)
+        Jj = row9(J, j)
+        sx, sy, sz = stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, kid)
+        px += sx
+        py += sy
+        pz += sz
+        if prm.viscous_operator == VISCOUS_STRESS_RESIDUAL:
+            # the Monaghan-Cleary sum (in delta_plus_pair) acts on u_j - u_i less its
+            # linear part: minus its value on (J_i + J_j)/2 . x_ij
+            sx, sy, sz = linear_part_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, prm.viscous_k, kid)
+            px -= sx
+            py -= sy
+            pz -= sz
     return Si, d + dd, fx + px, fy + py, fz + pz, max(vs, w)
+
+
+@physics
+def linear_part_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, kid):
+    """The Monaghan-Cleary pair term of delta_plus_pair evaluated on the velocity difference
+    (J_i + J_j)/2 . x_ij of the mean gradient (``viscous_operator = "stress_residual"``
+    subtracts it: the pair term then acts on what the linear field leaves, zero for a linear
+    field, the particle-scale modes that the stress term does not damp).  Odd in x_ij bit
+    for bit, as the term itself."""
+    Vi, mui, Hi = Si[0], Si[9], Si[11]
+    Vj, muj, Hj = Sj[0], Sj[9], Sj[11]
+    r = math.sqrt(r2)
+    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
+    G = -dw / r
+    lx = 0.5 * ((Ji[0] + Jj[0]) * dx + (Ji[1] + Jj[1]) * dy + (Ji[2] + Jj[2]) * dz)
+    ly = 0.5 * ((Ji[3] + Jj[3]) * dx + (Ji[4] + Jj[4]) * dy + (Ji[5] + Jj[5]) * dz)
+    lz = 0.5 * ((Ji[6] + Jj[6]) * dx + (Ji[7] + Jj[7]) * dy + (Ji[8] + Jj[8]) * dz)
+    pi = (lx * dx + ly * dy + lz * dz) / r2
+    coef = Vi * Vj * (K * 0.5 * (mui + muj) * pi)
+    return coef * (G * dx), coef * (G * dy), coef * (G * dz)
+
+
+@physics
+def deviatoric_rate(J, mu):
+    """tau = mu (J + J^T - 2/3 tr(J) I) as a row-major 9-tuple (J[3a+b] = dv_a/dx_b)."""
+    t = (J[0] + J[4] + J[8]) * (2.0 / 3.0)
+    return (mu * (2.0 * J[0] - t), mu * (J[1] + J[3]), mu * (J[2] + J[6]),
+            mu * (J[3] + J[1]), mu * (2.0 * J[4] - t), mu * (J[5] + J[7]),
+            mu * (J[6] + J[2]), mu * (J[7] + J[5]), mu * (2.0 * J[8] - t))
+
+
+@physics
+def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, kid):
+    """The viscous force of ``scheme.viscous_operator = "stress"`` on i from j:
+    V_i V_j (tau_i + tau_j) . grad_i W_ij, tau = mu (J + J^T - 2/3 tr J I) from the
+    renormalised velocity gradients of the renormalisation pass (the symmetric SPH
+    divergence of the stress, the form of the pressure term; first-order consistent
+    gradients, so the operator is the continuum mu lap u + mu/3 grad div u up to the
+    kernel-closure error, with no lattice factor: docs/method.md section 6d).  Symmetric in
+    (i, j) but for grad_i W_ij, which changes sign exactly: j's evaluation gives the
+    negative bit for bit."""
+    Vi, mui, Hi = Si[0], Si[9], Si[11]
+    Vj, muj, Hj = Sj[0], Sj[9], Sj[11]
+    r = math.sqrt(r2)
+    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
+    G = -dw / r * (Vi * Vj)
+    gx = G * dx
+    gy = G * dy
+    gz = G * dz
+    ti = deviatoric_rate(Ji, mui)
+    tj = deviatoric_rate(Jj, muj)
+    return ((ti[0] + tj[0]) * gx + (ti[1] + tj[1]) * gy + (ti[2] + tj[2]) * gz,
+            (ti[3] + tj[3]) * gx + (ti[4] + tj[4]) * gy + (ti[5] + tj[5]) * gz,
+            (ti[6] + tj[6]) * gx + (ti[7] + tj[7]) * gy + (ti[8] + tj[8]) * gz)
 
 
 @physics
 def rates_finish(acc, ins, outs, i, prm):
     """drho_i/dt, F_i, dv_i/dt = F_i / m_i and v_sig,i."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m = ins
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
     drho, force, a, vsig = outs
     _, d, fx, fy, fz, vs = acc
     drho[i] = d

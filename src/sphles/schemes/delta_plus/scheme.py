@@ -15,8 +15,9 @@ import numpy as np
 from ...kernels import kernel_id
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
                     SIGNAL_VELOCITY, VELOCITY, Field, Pass, lattice_smoothing_length)
-from .passes import (VISCOUS_K_3D, rates_finish, rates_init, rates_pair, renormalisation_finish,
-                     renormalisation_init, renormalisation_pair, volumes_finish)
+from .passes import (VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
+                     rates_init, rates_pair, renormalisation_finish, renormalisation_init,
+                     renormalisation_pair, volumes_finish)
 
 FIELDS = (
     POSITION,
@@ -47,7 +48,7 @@ FIELDS = (
 )
 
 _RENORM_READS = ("x", "H", "h_inv", "vol", "rho", "velocity")
-_RATES_READS = ("x", "ids", "H", "vol", "rho", "velocity", "grad_rho", "eta_sfs", "m")
+_RATES_READS = ("x", "ids", "H", "vol", "rho", "velocity", "grad_rho", "eta_sfs", "m", "J")
 PASSES = (
     Pass("volumes", ("m", "rho", "H"), ("vol", "h_inv"), pair=False,
          functions=(None, None, volumes_finish)),
@@ -86,6 +87,7 @@ class DeltaPlusParams(NamedTuple):
     shift_coefficient: float  # A U_ref of du = -A U_ref H g (0: no shifting)
     shift_max: float         # cap on |du| (U_ref)
     p_offset: float          # subtracted from p in the pressure force (p_ref: relative)
+    viscous_operator: int = 0  # passes.VISCOUS_OPERATORS (0: Monaghan-Cleary)
 
 
 def make_params(cfg, sfs_model) -> DeltaPlusParams:
@@ -100,14 +102,17 @@ def make_params(cfg, sfs_model) -> DeltaPlusParams:
     shifting = sc.shifting in ("auto", "delta_plus")
     a = sc.shifting_coefficient if sc.shifting_coefficient >= 0 else SHIFT_COEFFICIENT
     u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
+    op = VISCOUS_OPERATORS["monaghan_cleary" if sc.viscous_operator == "auto"
+                           else sc.viscous_operator]
     return DeltaPlusParams(
         kid=kernel_id(sc.kernel), rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref),
         c_s=float(fl.c_s), gamma=float(fl.gamma), eta=float(fl.eta), courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
-        delta=float(delta), viscous_k=VISCOUS_K_3D,
+        delta=float(delta), viscous_k=0.0 if op == VISCOUS_STRESS else VISCOUS_K_3D,
         shift_coefficient=float(a * u_ref) if shifting else 0.0,
         shift_max=float(u_ref) if shifting else 0.0,
-        p_offset=0.0 if sc.flux_pressure == "absolute" else float(fl.p_ref))
+        p_offset=0.0 if sc.flux_pressure == "absolute" else float(fl.p_ref),
+        viscous_operator=op)
 
 
 def initial_fields(cfg, state, n_total, box):

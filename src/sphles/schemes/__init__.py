@@ -13,8 +13,10 @@ from importlib import import_module
 from .base import (SERIES_MAXS, SERIES_MINS, SERIES_SUMS, Field, Pass, Scheme,
                    lattice_smoothing_length, real_params, with_step)
 
-#: method name -> module that defines ``SCHEME``
-METHODS = {"wcmfm": "sphles.schemes.wcmfm", "delta_plus_sph": "sphles.schemes.delta_plus"}
+#: method name -> module that defines ``SCHEME`` (relative to this package, so that a second
+#: copy of the package imported under another name, as compare_revisions.py --in-process
+#: does, finds its own schemes)
+METHODS = {"wcmfm": ".wcmfm", "delta_plus_sph": ".delta_plus"}
 
 
 def get_scheme(method="wcmfm") -> Scheme:
@@ -24,7 +26,7 @@ def get_scheme(method="wcmfm") -> Scheme:
     except KeyError:
         raise ValueError(f"unknown scheme method {method!r}; allowed: "
                          + ", ".join(METHODS)) from None
-    return import_module(module).SCHEME
+    return import_module(module, __name__).SCHEME
 
 
 __all__ = ["Field", "Pass", "Scheme", "METHODS", "get_scheme", "SERIES_SUMS", "SERIES_MINS",

@@ -252,7 +252,7 @@ def test_delta_plus_sph_steps_match_cpu_and_conserve():
 
 
 def test_delta_plus_sph_float32_kernels_against_float64():
-    """The generic pass kernels' float32 variants (jit.real_source_variant of the factory
+    """The generic pass kernels' float32 variants (jit.source_variant of the factory
     closures): three steps agree with the float64 CPU run to float32 round-off (measured
     4e-7 of the velocity scale)."""
     over = ['scheme.method="delta_plus_sph"', "fluid.eta=0.01"]

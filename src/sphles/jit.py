@@ -145,13 +145,8 @@ class _Variant(_ast.NodeTransformer):
         node.keywords = [self.visit(k) for k in node.keywords]
         f = node.func
         if isinstance(f, _ast.Name) and _physics_callee(self.ns.get(f.id)):
-            names = list(_inspect.signature(self.ns[f.id].py_func).parameters)
-            given = []
-            for k, a in enumerate(node.args):
-                if k < len(names):
-                    given += self._passed(names[k], a)
-            for kw in node.keywords:
-                given += self._passed(kw.arg, kw.value)
+            given = [c for q, a in _bound_arguments(node, self.ns[f.id])
+                     for c in self._passed(q, a)]
             node.func = _ast.copy_location(
                 _ast.Name(self._alias(f.id, tuple(sorted(given))), _ast.Load()), f)
             return node
@@ -188,6 +183,22 @@ def _physics_callee(value):
     return getattr(value, "py_func", None) in _PHYSICS
 
 
+def _namespace(fn):
+    """The names ``fn``'s body resolves: its globals and its closure variables."""
+    ns = dict(fn.__globals__)
+    if fn.__closure__:
+        ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    return ns
+
+
+def _bound_arguments(call, callee):
+    """(parameter name, argument node) of each argument of the Call node ``call`` to the
+    physics function ``callee`` (a dispatcher), positional and keyword."""
+    names = list(_inspect.signature(callee.py_func).parameters)
+    return ([(names[k], a) for k, a in enumerate(call.args) if k < len(names)]
+            + [(kw.arg, kw.value) for kw in call.keywords])
+
+
 def source_variant(fn, real=None, consts=(), extra=None):
     """A plain Python function: ``fn`` recompiled from its source with float constants of
     type ``real`` (a numba type, e.g. ``numba.float32``; None or float64: as written), the
@@ -204,9 +215,7 @@ def source_variant(fn, real=None, consts=(), extra=None):
     if real == numba.float64:
         real = None
     consts = dict(consts)
-    ns = dict(fn.__globals__)
-    if fn.__closure__:
-        ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    ns = _namespace(fn)
     ns.update(extra or {})
     tree = _ast.parse(_textwrap.dedent(_inspect.getsource(fn)))
     fdef = tree.body[0]
@@ -228,11 +237,6 @@ def source_variant(fn, real=None, consts=(), extra=None):
     return ns[fdef.name]
 
 
-def real_source_variant(fn, real, extra=None):
-    """:func:`source_variant` with the float constants of type ``real`` only."""
-    return source_variant(fn, real, (), extra)
-
-
 _RECORD_USES = {}
 
 
@@ -243,9 +247,7 @@ def record_uses(fn, record):
     if key in _RECORD_USES:
         return _RECORD_USES[key]
     _RECORD_USES[key] = set()               # a recursion sees nothing more
-    ns = dict(fn.__globals__)
-    if fn.__closure__:
-        ns.update(zip(fn.__code__.co_freevars, (c.cell_contents for c in fn.__closure__)))
+    ns = _namespace(fn)
     uses = set()
     for node in _ast.walk(_ast.parse(_textwrap.dedent(_inspect.getsource(fn)))):
         if (isinstance(node, _ast.Attribute) and isinstance(node.value, _ast.Name)
@@ -253,14 +255,10 @@ def record_uses(fn, record):
             uses.add(node.attr)
         elif (isinstance(node, _ast.Call) and isinstance(node.func, _ast.Name)
               and _physics_callee(ns.get(node.func.id))):
-            callee = ns[node.func.id].py_func
-            names = list(_inspect.signature(callee).parameters)
-            passed = [names[k] for k, a in enumerate(node.args) if k < len(names)
-                      and isinstance(a, _ast.Name) and a.id == record]
-            passed += [kw.arg for kw in node.keywords
-                       if isinstance(kw.value, _ast.Name) and kw.value.id == record]
-            for q in passed:
-                uses |= record_uses(callee, q)
+            callee = ns[node.func.id]
+            for q, a in _bound_arguments(node, callee):
+                if isinstance(a, _ast.Name) and a.id == record:
+                    uses |= record_uses(callee.py_func, q)
     _RECORD_USES[key] = uses
     return uses
 

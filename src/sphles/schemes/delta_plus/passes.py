@@ -203,40 +203,19 @@ def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     Sj = particle_state(ins, j, prm)
     dd, px, py, pz, w = delta_plus_pair(dx, dy, dz, r2, Si, Sj, prm, kid)
     if prm.viscous_operator != VISCOUS_MONAGHAN_CLEARY:
-        Ji = row9(J, i)
-        Jj = row9(J, j)
-        sx, sy, sz = stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, kid)
+        residual = prm.viscous_operator == VISCOUS_STRESS_RESIDUAL
+        sx, sy, sz, lx, ly, lz = stress_pair(dx, dy, dz, r2, Si, Sj, row9(J, i), row9(J, j),
+                                             prm.viscous_k, residual, kid)
         px += sx
         py += sy
         pz += sz
-        if prm.viscous_operator == VISCOUS_STRESS_RESIDUAL:
+        if residual:
             # the Monaghan-Cleary sum (in delta_plus_pair) acts on u_j - u_i less its
             # linear part: minus its value on (J_i + J_j)/2 . x_ij
-            sx, sy, sz = linear_part_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, prm.viscous_k, kid)
-            px -= sx
-            py -= sy
-            pz -= sz
+            px -= lx
+            py -= ly
+            pz -= lz
     return Si, d + dd, fx + px, fy + py, fz + pz, max(vs, w)
-
-
-@physics
-def linear_part_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, kid):
-    """The Monaghan-Cleary pair term of delta_plus_pair evaluated on the velocity difference
-    (J_i + J_j)/2 . x_ij of the mean gradient (``viscous_operator = "stress_residual"``
-    subtracts it: the pair term then acts on what the linear field leaves, zero for a linear
-    field, the particle-scale modes that the stress term does not damp).  Odd in x_ij bit
-    for bit, as the term itself."""
-    Vi, mui, Hi = Si[0], Si[9], Si[11]
-    Vj, muj, Hj = Sj[0], Sj[9], Sj[11]
-    r = math.sqrt(r2)
-    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
-    G = -dw / r
-    lx = 0.5 * ((Ji[0] + Jj[0]) * dx + (Ji[1] + Jj[1]) * dy + (Ji[2] + Jj[2]) * dz)
-    ly = 0.5 * ((Ji[3] + Jj[3]) * dx + (Ji[4] + Jj[4]) * dy + (Ji[5] + Jj[5]) * dz)
-    lz = 0.5 * ((Ji[6] + Jj[6]) * dx + (Ji[7] + Jj[7]) * dy + (Ji[8] + Jj[8]) * dz)
-    pi = (lx * dx + ly * dy + lz * dz) / r2
-    coef = Vi * Vj * (K * 0.5 * (mui + muj) * pi)
-    return coef * (G * dx), coef * (G * dy), coef * (G * dz)
 
 
 @physics
@@ -249,28 +228,41 @@ def deviatoric_rate(J, mu):
 
 
 @physics
-def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, kid):
+def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, residual, kid):
     """The viscous force of ``scheme.viscous_operator = "stress"`` on i from j:
     V_i V_j (tau_i + tau_j) . grad_i W_ij, tau = mu (J + J^T - 2/3 tr J I) from the
     renormalised velocity gradients of the renormalisation pass (the symmetric SPH
     divergence of the stress, the form of the pressure term; first-order consistent
     gradients, so the operator is the continuum mu lap u + mu/3 grad div u up to the
-    kernel-closure error, with no lattice factor: docs/method.md section 6d).  Symmetric in
-    (i, j) but for grad_i W_ij, which changes sign exactly: j's evaluation gives the
-    negative bit for bit."""
+    kernel-closure error, with no lattice factor: docs/method.md section 6d); and, where
+    ``residual`` ("stress_residual"), the Monaghan-Cleary pair term (constant K) evaluated
+    on the velocity difference (J_i + J_j)/2 . x_ij of the mean gradient, which that
+    option subtracts (zeros otherwise): the pair term then acts on what the linear field
+    leaves, the particle-scale modes the stress term does not damp.  Symmetric in (i, j)
+    but for x_ij and grad_i W_ij, which change sign exactly: j's evaluation gives the
+    negatives bit for bit."""
     Vi, mui, Hi = Si[0], Si[9], Si[11]
     Vj, muj, Hj = Sj[0], Sj[9], Sj[11]
     r = math.sqrt(r2)
     _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
-    G = -dw / r * (Vi * Vj)
+    g0 = -dw / r
+    G = g0 * (Vi * Vj)
     gx = G * dx
     gy = G * dy
     gz = G * dz
     ti = deviatoric_rate(Ji, mui)
     tj = deviatoric_rate(Jj, muj)
-    return ((ti[0] + tj[0]) * gx + (ti[1] + tj[1]) * gy + (ti[2] + tj[2]) * gz,
-            (ti[3] + tj[3]) * gx + (ti[4] + tj[4]) * gy + (ti[5] + tj[5]) * gz,
-            (ti[6] + tj[6]) * gx + (ti[7] + tj[7]) * gy + (ti[8] + tj[8]) * gz)
+    sx = (ti[0] + tj[0]) * gx + (ti[1] + tj[1]) * gy + (ti[2] + tj[2]) * gz
+    sy = (ti[3] + tj[3]) * gx + (ti[4] + tj[4]) * gy + (ti[5] + tj[5]) * gz
+    sz = (ti[6] + tj[6]) * gx + (ti[7] + tj[7]) * gy + (ti[8] + tj[8]) * gz
+    if not residual:
+        return sx, sy, sz, 0.0, 0.0, 0.0
+    lx = 0.5 * ((Ji[0] + Jj[0]) * dx + (Ji[1] + Jj[1]) * dy + (Ji[2] + Jj[2]) * dz)
+    ly = 0.5 * ((Ji[3] + Jj[3]) * dx + (Ji[4] + Jj[4]) * dy + (Ji[5] + Jj[5]) * dz)
+    lz = 0.5 * ((Ji[6] + Jj[6]) * dx + (Ji[7] + Jj[7]) * dy + (Ji[8] + Jj[8]) * dz)
+    pi = (lx * dx + ly * dy + lz * dz) / r2
+    coef = Vi * Vj * (K * 0.5 * (mui + muj) * pi)
+    return sx, sy, sz, coef * (g0 * dx), coef * (g0 * dy), coef * (g0 * dz)
 
 
 @physics

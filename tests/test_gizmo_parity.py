@@ -18,6 +18,7 @@ from sphles.physics.gradients import positivity_factor
 from sphles.physics.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
                                       stress_dot_area)
 from sphles.reference import GIZMO_RUNS, ensemble_mean, gizmo_series
+from sphles.schemes.wcmfm.scheme import make_params
 
 from conftest import load_script
 
@@ -178,14 +179,14 @@ def test_leaky_face_uses_first_order_states():
     g = (3.0, 0.0, 0.0)
     J = (1.0,) + (0.0,) * 8
     z3, z9 = (0.0,) * 3, (0.0,) * 9
-    args = (0.3, 0.0, 0.0, 0.3, 1.0 / 0.3, 0)
-    tail = (0.0, 0, 0, 0.5, 0.375, 0, 0, 0.0, 1.0, 1.0, 0, 1.0, 0.0)
+    args = (0.3, 0.0, 0.0, 0.3, 1.0 / 0.3)
+    prm = make_params(load_config(None, ["fluid.eta=0"]), None)
     leaky = pair_flux(*args, P(1.0, 0.0, 1.5), B, g, g, J, 0.0,
-                      P(1.01, 0.1, 1.5), B, g, g, J, 0.0, *tail)
+                      P(1.01, 0.1, 1.5), B, g, g, J, 0.0, prm)
     first = pair_flux(*args, P(1.0, 0.0, 0.0), B, z3, z3, z9, 0.0,
-                      P(1.01, 0.1, 0.0), B, z3, z3, z9, 0.0, *tail)
+                      P(1.01, 0.1, 0.0), B, z3, z3, z9, 0.0, prm)
     second = pair_flux(*args, P(1.0, 0.0, 0.0), B, g, g, J, 0.0,
-                       P(1.01, 0.1, 0.0), B, g, g, J, 0.0, *tail)
+                       P(1.01, 0.1, 0.0), B, g, g, J, 0.0, prm)
     assert leaky == first and leaky != second
 
 

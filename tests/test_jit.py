@@ -62,6 +62,7 @@ def test_float32_summary_keeps_float64_accumulators():
 # -- configuration variants (jit.source_variant with constants) -------------------------------
 def _pair_args(frame, riemann, kid, visc_limit):
     """Arguments of flux.pair_flux for one disordered pair (a and b within each other's H)."""
+    from sphles.schemes.wcmfm.scheme import SchemeParams
     rng = np.random.default_rng(3)
     def state(v):
         return (2e-3 + 1e-4 * v, 0.6, 1.0 + 0.01 * v, 6.25 + 0.25 * v, 0.1 * v, -0.2, 0.05,
@@ -71,23 +72,28 @@ def _pair_args(frame, riemann, kid, visc_limit):
     B = (300.0, 2.0, -1.0, 280.0, 0.5, 310.0)
     dx, dy, dz = 0.05, -0.03, 0.02
     r = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return (dx, dy, dz, r, 1.0 / r, kid,
+    prm = SchemeParams(kid=kid, n_ngb=128.0, h_tol=0.2, h_max_iter=50, alpha_factor=1.0,
+                       s_v=1.0, s_p=1.0, psi1=0.5, psi2=0.25, p_cap_factor=1.0, rho_ref=1.0,
+                       p_ref=6.25, c_s=5.0, eta=1e-2, visc_mode=1, visc_limit=visc_limit,
+                       riemann=riemann, frame=frame, courant=0.4, filter_width=1.0,
+                       sfs_constant=1.5, dt_inv=10.0)
+    return (dx, dy, dz, r, 1.0 / r,
             state(1.0), B, tup(3), tup(3), tup(9), 1e-3,
-            state(-1.0), B, tup(3), tup(3), tup(9), 2e-3,
-            1e-2, 1, visc_limit, 0.5, 0.25, riemann, frame, 10.0, 1.0, 1.0, 0, 1.0, 0.0)
-
+            state(-1.0), B, tup(3), tup(3), tup(9), 2e-3, prm)
 
 
 @pytest.mark.parametrize("frame,riemann,visc_limit", [(0, 0, 2), (1, 1, 1), (0, 1, 0)])
 def test_configuration_variant_is_the_generic_function_at_those_switches(frame, riemann,
                                                                          visc_limit):
-    """A variant with (frame, riemann, kid, visc_limit) as constants returns bit for bit what
-    the generic function returns for those switch values, and ignores the run-time values
-    of the switches it was specialised on (so the constants, not the arguments, decide)."""
+    """A variant with the record's (frame, riemann, kid, visc_limit) as constants returns
+    bit for bit what the generic function returns for those switch values, and ignores the
+    run-time values of the switches it was specialised on (so the constants, not the
+    arguments, decide)."""
     from sphles.kernels import KERNEL_IDS
     from sphles.physics import flux
     kid = KERNEL_IDS["wendland_c4"]
-    consts = (("frame", frame), ("riemann", riemann), ("kid", kid), ("visc_limit", visc_limit))
+    consts = (("prm.frame", frame), ("prm.riemann", riemann), ("prm.kid", kid),
+              ("prm.visc_limit", visc_limit))
     v = real_variant(flux.pair_flux, numba.float64, consts)
     assert v is not flux.pair_flux
     generic = flux.pair_flux(*_pair_args(frame, riemann, kid, visc_limit))
@@ -104,7 +110,7 @@ def test_constants_reach_the_callees_they_are_passed_to():
     from sphles.kernels import KERNEL_IDS, kernel_w_dw_inv
     from sphles.physics import flux
     kid = KERNEL_IDS["cubic_spline"]
-    real_variant(flux.pair_flux, numba.float64, (("kid", kid),))
+    real_variant(flux.pair_flux, numba.float64, (("prm.kid", kid),))
     assert (kernel_w_dw_inv.py_func, "float64", (("kid", kid),)) in jit._VARIANTS
 
 

@@ -49,11 +49,21 @@ CACHE = os.environ.get("SPHLES_JIT_CACHE", "1") != "0"
 FASTMATH = {"nsz", "arcp", "afn"}
 
 
-def physics(fn):
-    """Compile a pure physics function (scalars/tuples in, scalars/tuples out)."""
-    d = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy")(fn)
-    _PHYSICS[fn] = d
-    return d
+def physics(fn=None, *, inline="never"):
+    """Compile a pure physics function (scalars/tuples in, scalars/tuples out).
+
+    ``inline="always"`` merges the function into its callers at numba's IR level (and in
+    its variants, :func:`real_variant`): LLVM keeps a large callee out of line, and a call
+    passes every tuple element through the stack (the pair flux: ~80 scalars per pair).
+    numba cannot inline a call with more than 30 arguments (CPython >= 3.11 compiles such
+    a call as f(*args), which numba's inliner refuses): an inlined function takes at most
+    30 parameters (pass the scheme's record, not its fields)."""
+    def wrap(f):
+        d = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy", inline=inline)(f)
+        _PHYSICS[f] = d
+        _INLINE[f] = inline
+        return d
+    return wrap(fn) if fn is not None else wrap
 
 
 def loop(fn=None, *, parallel=True):
@@ -82,6 +92,8 @@ import textwrap as _textwrap
 
 #: py_func -> dispatcher of every function compiled with :func:`physics`.
 _PHYSICS = {}
+#: py_func -> the ``inline`` option of every function compiled with :func:`physics`.
+_INLINE = {}
 #: py_func -> the ``parallel`` flag of every loop compiled with :func:`loop`.
 _LOOPS = {}
 #: (function, type name, constants) -> variant (a dispatcher for physics functions and loops,
@@ -289,7 +301,11 @@ def real_variant(fn, real, consts=()):
     v = _VARIANTS.get(key)
     if v is None:
         parallel = _LOOPS.get(fn.py_func)
+        if fn.py_func in _INLINE:
+            opts = dict(inline=_INLINE[fn.py_func])
+        else:
+            opts = dict(parallel=bool(parallel))
         v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy",
-                       parallel=bool(parallel))(source_variant(fn.py_func, real, consts))
+                       **opts)(source_variant(fn.py_func, real, consts))
         _VARIANTS[key] = v
     return v

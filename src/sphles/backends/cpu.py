@@ -160,14 +160,13 @@ def force_loop(x, box, start, end, nbr, ids, H, h_inv, vol, rho, v, B, grho, gp,
                 Sj = face_state(j, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
                                 prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
                 # operands in id order: i's, but for a ghost of lower id (its order, i's
-                # side negated); two call sites, so no select between the two states
-                if ids[j] < idi:
-                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(-dx, -dy, -dz, r2, Sj, Si,
-                                                                  prm)
-                    Fm, Fx, Fy, Fz = -Fm, -Fx, -Fy, -Fz
-                    Ax, Ay, Az = -Ax, -Ay, -Az
-                else:
-                    Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(dx, dy, dz, r2, Si, Sj, prm)
+                # side negated); one call site (the flux is inlined: one copy of its code)
+                swap = ids[j] < idi
+                sg = -1.0 if swap else 1.0
+                Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(
+                    sg * dx, sg * dy, sg * dz, r2, Sj if swap else Si, Si if swap else Sj, prm)
+                Fm, Fx, Fy, Fz = sg * Fm, sg * Fx, sg * Fy, sg * Fz
+                Ax, Ay, Az = sg * Ax, sg * Ay, sg * Az
                 fx += Fx
                 fy += Fy
                 fz += Fz

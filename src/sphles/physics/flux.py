@@ -30,7 +30,7 @@ FRAME_EULERIAN = 1
 FRAME_IDS = {"lagrangian": FRAME_LAGRANGIAN, "eulerian": FRAME_EULERIAN}
 
 
-@physics
+@physics(inline="always")
 def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive, first_order):
     """Face values of one field from a and from b (face at x_a + (hx, hy, hz)), limited
     pairwise (sign-preserving for the positive quantities rho and p).  ``first_order``
@@ -42,24 +42,26 @@ def reconstruct_pair(fa, fb, ga, gb, hx, hy, hz, psi1, psi2, positive, first_ord
     return pairwise_limit(fa, fb, face_a, face_b, psi1, psi2, positive)
 
 
-@physics
-def pair_flux(dx, dy, dz, r, rinv, kid,
-              Pa, Ba, gra, gpa, Ja, sfs_a,
-              Pb, Bb, grb, gpb, Jb, sfs_b,
-              eta, visc_mode, visc_limit, psi1, psi2, riemann, frame, dt_inv, p_cap_factor,
-              upwind_scale, upwind_switch, upwind_threshold, p_offset):
+@physics(inline="always")
+def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb, Jb, sfs_b,
+              prm):
     """Mass and momentum change rates (dm, Fx, Fy, Fz) of a from its face with b (b
     receives exactly the negatives), the face area vector (Ax, Ay, Az) = A_ab and |A_ab|.
 
-    (dx, dy, dz) = x_b - x_a (minimum image), r its length, rinv = 1/r, kid the kernel id.
+    (dx, dy, dz) = x_b - x_a (minimum image), r its length, rinv = 1/r; P, B, grho, gp, J,
+    eta_sfs of a and b as in the module docstring; ``prm`` the scheme's record
+    (schemes/wcmfm SchemeParams), of which the flux reads kid (the kernel), frame, riemann,
+    psi1/psi2 (pairwise limiter), p_cap_factor, upwind_scale/switch/threshold, p_offset,
+    eta, visc_mode, visc_limit and dt_inv.
     Lagrangian frame (MFM): the face moves with the contact, dm = 0, F = -p* A (+ viscous).
     Eulerian frame: fixed particles, the lab-frame flux (mass and momentum, advective part
     included) through A: dm = -F_m |A|, F = -F_P |A| (+ viscous).  dt_inv is 1/dt of the step
     the rates are for (0 before the first step; used by the GIZMO-type viscous limiter
-    only); p_cap_factor scales the bound on p* (:func:`riemann.pressure_cap`); upwind_scale z scales the face-frame normal
-    velocity jump of the Lagrangian Riemann problem (:func:`riemann.scaled_jump_velocities`)
-    and the whole velocity jump of the Eulerian one (:func:`_scaled_lab_jump`), as a floor
-    under the local switch ``upwind_switch`` (:func:`riemann.upwind_factor`).
+    only); p_cap_factor scales the bound on p* (:func:`riemann.pressure_cap`); upwind_scale
+    z scales the face-frame normal velocity jump of the Lagrangian Riemann problem
+    (:func:`riemann.scaled_jump_velocities`) and the whole velocity jump of the Eulerian one
+    (:func:`_scaled_lab_jump`), as a floor under the local switch ``upwind_switch``
+    (:func:`riemann.upwind_factor`).
     ``p_offset`` is subtracted from the face pressure of the momentum flux (0: as GIZMO;
     p_ref: ``scheme.flux_pressure = "relative"``): a uniform pressure exerts no net force on
     a closed volume, so in the continuum nothing changes, while discretely the force
@@ -67,6 +69,9 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     is removed.  The sound speed of the face's Riemann problem and viscous signal speed is
     the larger of the two particles' (c_s for the linear EOS; GIZMO takes the larger of the
     reconstructed states', which differ from the particles' by O(H grad c)).
+
+    Inlined into its caller (jit.physics ``inline``): as a call, its ~80 scalar arguments
+    went through the stack for every pair (30 % of the CPU force pass).
     """
     Va, Ha, rhoa, pa, vxa, vya, vza, ma, fcea, ca, hinva = Pa
     Vb, Hb, rhob, pb, vxb, vyb, vzb, mb, fceb, cb, hinvb = Pb
@@ -78,9 +83,9 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     Wb = 0.0
     dWb = 0.0
     if r < Ha:
-        Wa, dWa = kernel_w_dw_inv(kid, r, hinva)
+        Wa, dWa = kernel_w_dw_inv(prm.kid, r, hinva)
     if r < Hb:
-        Wb, dWb = kernel_w_dw_inv(kid, r, hinvb)
+        Wb, dWb = kernel_w_dw_inv(prm.kid, r, hinvb)
     Ax, Ay, Az = face_area(dx, dy, dz, r, Va, Wa, dWa, Ba, Vb, Wb, dWb, Bb)
     Aabs = math.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     if not (Aabs > 0.0):
@@ -94,6 +99,8 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     hy = 0.5 * dy
     hz = 0.5 * dz
     fo = 0.5 * (fcea + fceb) > FCE_LEAKY_FACE     # a leaky face: first-order states
+    psi1 = prm.psi1
+    psi2 = prm.psi2
     rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True, fo)
     p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True, fo)
     vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
@@ -103,11 +110,11 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
                                   hx, hy, hz, psi1, psi2, False, fo)
     dm = 0.0
-    if frame == FRAME_EULERIAN:
+    if prm.frame == FRAME_EULERIAN:
         vx_L, vy_L, vz_L, vx_R, vy_R, vz_R = _scaled_lab_jump(
             vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz,
-            upwind_scale, upwind_switch, upwind_threshold)
-        if riemann == RIEMANN_KT:
+            prm.upwind_scale, prm.upwind_switch, prm.upwind_threshold)
+        if prm.riemann == RIEMANN_KT:
             fm, px, py, pz = kt_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R,
                                          vz_R, p_R, nx, ny, nz, c_s)
         else:
@@ -118,20 +125,20 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
                 fm, px, py, pz = kt_lab_flux(rhoa, vxa, vya, vza, pa, rhob, vxb, vyb, vzb,
                                              pb, nx, ny, nz, c_s)
         dm = -fm * Aabs
-        Fx = -px * Aabs + p_offset * Ax
-        Fy = -py * Aabs + p_offset * Ay
-        Fz = -pz * Aabs + p_offset * Az
+        Fx = -px * Aabs + prm.p_offset * Ax
+        Fy = -py * Aabs + prm.p_offset * Ay
+        Fz = -pz * Aabs + prm.p_offset * Az
     else:
         # Lagrangian: the face frame moves with v_f = (v_a + v_b)/2; only normal
         # components enter p*, their jump scaled by the upwind factor.
         vL, vR, dvn = _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L,
                                                     vy_L, vz_L, vx_R, vy_R, vz_R, nx, ny, nz)
         vL, vR = scaled_jump_velocities(
-            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, upwind_scale, upwind_switch,
-                                  upwind_threshold))
+            vL, vR, upwind_factor(vL, vR, 2.0 * dvn, prm.upwind_scale, prm.upwind_switch,
+                                  prm.upwind_threshold))
         g = 0.0
         pstar = math.nan
-        if riemann == RIEMANN_KT:
+        if prm.riemann == RIEMANN_KT:
             pstar, g = kt_momentum_flux(rho_L, vL, p_L, rho_R, vR, p_R, c_s)
             if not math.isfinite(g):
                 pstar = math.nan
@@ -141,19 +148,23 @@ def pair_flux(dx, dy, dz, r, rinv, kid,
             pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
                                        rhoa, dvn, pa, rhob, -dvn, pb, c_s,
                                        _pressure_cap(Pa, Pb, dx, dy, dz, rinv, nx, ny, nz,
-                                                     p_cap_factor))
-        Fx = -(pstar - p_offset) * Ax
-        Fy = -(pstar - p_offset) * Ay
-        Fz = -(pstar - p_offset) * Az
+                                                     prm.p_cap_factor))
+        Fx = -(pstar - prm.p_offset) * Ax
+        Fy = -(pstar - prm.p_offset) * Ay
+        Fz = -(pstar - prm.p_offset) * Az
         if g != 0.0:       # KT's velocity-jump term of the momentum flux
             Fx -= g * Aabs * (vx_R - vx_L)
             Fy -= g * Aabs * (vy_R - vy_L)
             Fz -= g * Aabs * (vz_R - vz_L)
 
-    dm, Fx, Fy, Fz = _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, rinv, Ja, Jb, sfs_a, sfs_b,
-                                  vxb - vxa, vyb - vya, vzb - vza, eta, visc_mode, visc_limit,
-                                  c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb,
-                                  dt_inv)
+    eta_f = face_viscosity(prm.eta, sfs_a, sfs_b, prm.visc_mode)
+    if eta_f > 0.0:
+        vx, vy, vz = _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, vxb - vxa, vyb - vya,
+                                    vzb - vza, eta_f, prm.visc_limit, c_s, Ax, Ay, Az, Aabs,
+                                    nx, ny, nz, rhoa, rhob, ma, mb, prm.dt_inv)
+        Fx += vx
+        Fy += vy
+        Fz += vz
     return dm, Fx, Fy, Fz, Ax, Ay, Az, Aabs
 
 
@@ -197,24 +208,15 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 
 
 @physics
-def _add_viscous(dm, Fx, Fy, Fz, dx, dy, dz, r, rinv, Ja, Jb, sfs_a, sfs_b, dvx, dvy, dvz,
-                 eta, visc_mode, visc_limit, c_s, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma,
-                 mb, dt_inv):
-    """Add the viscous + SFS face force +tau . A (paper eq. 4.2) to (dm, F)."""
-    eta_f = face_viscosity(eta, sfs_a, sfs_b, visc_mode)
-    if eta_f > 0.0:
-        if visc_limit == VISC_GIZMO:
-            vx, vy, vz = gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, rinv,
-                                                  eta_f, Ax, Ay, Az, Aabs, nx, ny, nz, rhoa,
-                                                  rhob, ma, mb, c_s, dt_inv)
-        else:
-            vx, vy, vz = viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv,
-                                            dz * rinv, r, eta_f, Ax, Ay, Az, visc_limit,
-                                            (1e-8 * c_s) ** 2)
-        Fx += vx
-        Fy += vy
-        Fz += vz
-    return dm, Fx, Fy, Fz
+def _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, dvx, dvy, dvz, eta_f, visc_limit, c_s, Ax, Ay,
+                   Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, dt_inv):
+    """The viscous + SFS face force +tau . A of face viscosity eta_f > 0 (paper eq. 4.2)."""
+    if visc_limit == VISC_GIZMO:
+        return gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f,
+                                        Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, c_s,
+                                        dt_inv)
+    return viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv, dz * rinv, r,
+                              eta_f, Ax, Ay, Az, visc_limit, (1e-8 * c_s) ** 2)
 
 
 @physics

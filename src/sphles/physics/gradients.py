@@ -81,7 +81,7 @@ def _expand_bound(f, d1, upward, positive):
     return g
 
 
-@physics
+@physics(inline="always")
 def pairwise_limit(fi, fj, face_i, face_j, psi1, psi2, positive):
     """Clip the two reconstructed face values of one field (Hopkins 2015, App. B).
 

@@ -183,7 +183,7 @@ def face_state(i, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs, rho_re
             row6(B, i), row3(grho, i), row3(gp, i), row9(J, i), eta_sfs[i])
 
 
-@physics
+@physics(inline="always")
 def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
     """(dm, Fx, Fy, Fz, v_sig, Ax, Ay, Az, |A|) of particle a from its face with b (b
     receives the exact negatives of the rates and of the face area A_ab); zero for
@@ -199,12 +199,8 @@ def force_pair(dx, dy, dz, r2, Sa, Sb, prm):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
     rinv = 1.0 / r
-    Fm, Fx, Fy, Fz, Ax, Ay, Az, Aabs = pair_flux(
-                               dx, dy, dz, r, rinv, prm.kid, Pa, Ba, gra, gpa, Ja, ea,
-                               Pb, Bb, grb, gpb, Jb, eb, prm.eta, prm.visc_mode,
-                               prm.visc_limit, prm.psi1, prm.psi2, prm.riemann, prm.frame,
-                               prm.dt_inv, prm.p_cap_factor, prm.upwind_scale,
-                               prm.upwind_switch, prm.upwind_threshold, prm.p_offset)
+    Fm, Fx, Fy, Fz, Ax, Ay, Az, Aabs = pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, ea,
+                                                 Pb, Bb, grb, gpb, Jb, eb, prm)
     w = signal_velocity(dx, dy, dz, rinv, Pb[4] - Pa[4], Pb[5] - Pa[5], Pb[6] - Pa[6],
                         Pa[9] + Pb[9])
     if prm.frame == FRAME_EULERIAN:

@@ -26,8 +26,10 @@ run: $(BASE_STAMP)
 	$(VENV)/bin/sphles analyze runs/taylor_green_small
 	$(VENV)/bin/sphles plot runs/taylor_green_small --time 14 --slices R -o runs/taylor_green_small/figures/energy.png
 
+# -n auto: one pytest worker per core (pytest-xdist); the CUDA-simulator tests run on one
+# core each, so two workers halve their share of the suite on a 2-core machine.
 test: $(TEST_STAMP)
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest -n auto
 
 bench: $(BASE_STAMP)
 	$(VENV)/bin/python benchmarks/bench_step.py

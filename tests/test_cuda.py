@@ -178,8 +178,11 @@ def test_float32_on_both_backends_against_float64():
 
 def _run(tmp_path, name, *over):
     out = tmp_path / name
+    # N_ngb 64 (the paper's 128 at 8^3 puts every particle in every other's stencil: the
+    # simulator's cost is per candidate, and the comparisons do not need 128)
     rc = cli_main(["run", "examples/taylor_green_paper.toml", "--output", str(out), "--force",
-                   "--set", "case.n=8", "--set", "run.progress_interval=1000"]
+                   "--set", "case.n=8", "--set", "scheme.n_ngb=64",
+                   "--set", "run.progress_interval=1000"]
                   + [a for o in over for a in ("--set", o)])
     assert rc == 0
     return out

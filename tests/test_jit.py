@@ -134,3 +134,20 @@ def test_a_loop_is_specialised_on_the_switches_it_reads_only():
           ("prm.visc_mode", 1))
     assert used_constants(density_loop.py_func, sw) == (("prm.kid", 3),)
     assert used_constants(force_loop.py_func, sw) == sw
+
+
+def test_inlined_physics_functions_take_at_most_30_parameters_and_variants_keep_inlining():
+    """numba inlines a call (jit.physics(inline="always")) only if it has at most 30
+    arguments (CPython >= 3.11 compiles a longer call as f(*args), which numba's inliner
+    refuses); the configuration variants of an inlined function are inlined too."""
+    import inspect
+    from sphles import jit
+    from sphles.physics import flux
+    import sphles.schemes.wcmfm.passes  # noqa: F401  (registers force_pair)
+    inlined = [f for f, how in jit._INLINE.items() if how == "always"]
+    assert flux.pair_flux.py_func in inlined
+    for f in inlined:
+        n = len(inspect.signature(f).parameters)
+        assert n <= 30, f"{f.__name__} is inlined but takes {n} parameters"
+    v = real_variant(flux.pair_flux, numba.float64, (("prm.frame", 0),))
+    assert v.targetoptions.get("inline") == "always"

@@ -144,7 +144,7 @@ def test_inlined_physics_functions_take_at_most_30_parameters_and_variants_keep_
     from sphles import jit
     from sphles.physics import flux
     import sphles.schemes.wcmfm.passes  # noqa: F401  (registers force_pair)
-    inlined = [f for f, how in jit._INLINE.items() if how == "always"]
+    inlined = [f for f, d in jit._PHYSICS.items() if d.targetoptions.get("inline") == "always"]
     assert flux.pair_flux.py_func in inlined
     for f in inlined:
         n = len(inspect.signature(f).parameters)

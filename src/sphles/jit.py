@@ -61,7 +61,6 @@ def physics(fn=None, *, inline="never"):
     def wrap(f):
         d = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy", inline=inline)(f)
         _PHYSICS[f] = d
-        _INLINE[f] = inline
         return d
     return wrap(fn) if fn is not None else wrap
 
@@ -92,8 +91,6 @@ import textwrap as _textwrap
 
 #: py_func -> dispatcher of every function compiled with :func:`physics`.
 _PHYSICS = {}
-#: py_func -> the ``inline`` option of every function compiled with :func:`physics`.
-_INLINE = {}
 #: py_func -> the ``parallel`` flag of every loop compiled with :func:`loop`.
 _LOOPS = {}
 #: (function, type name, constants) -> variant (a dispatcher for physics functions and loops,
@@ -300,12 +297,10 @@ def real_variant(fn, real, consts=()):
     key = (fn.py_func, str(real), consts)
     v = _VARIANTS.get(key)
     if v is None:
-        parallel = _LOOPS.get(fn.py_func)
-        if fn.py_func in _INLINE:
-            opts = dict(inline=_INLINE[fn.py_func])
-        else:
-            opts = dict(parallel=bool(parallel))
+        # a loop's parallel flag, a physics function's inline option (jit.physics)
         v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy",
-                       **opts)(source_variant(fn.py_func, real, consts))
+                       parallel=bool(_LOOPS.get(fn.py_func)),
+                       inline=fn.targetoptions.get("inline", "never"))(
+            source_variant(fn.py_func, real, consts))
         _VARIANTS[key] = v
     return v

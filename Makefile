@@ -27,9 +27,11 @@ run: $(BASE_STAMP)
 	$(VENV)/bin/sphles plot runs/taylor_green_small --time 14 --slices R -o runs/taylor_green_small/figures/energy.png
 
 # -n auto: one pytest worker per core (pytest-xdist); the CUDA-simulator tests run on one
-# core each, so two workers halve their share of the suite on a 2-core machine.
+# core each, so two workers halve their share of the suite on a 2-core machine.  worksteal:
+# an idle worker takes queued tests from the other, so a long test near the end does not
+# leave a core idle.
 test: $(TEST_STAMP)
-	$(VENV)/bin/python -m pytest -n auto
+	$(VENV)/bin/python -m pytest -n auto --dist worksteal
 
 bench: $(BASE_STAMP)
 	$(VENV)/bin/python benchmarks/bench_step.py

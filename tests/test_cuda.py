@@ -33,8 +33,13 @@ pytestmark = pytest.mark.skipif(not _gpu_or_simulator(),
 FIELDS = ("rho", "vol", "n", "kappa", "B", "grad_rho", "grad_p", "J", "eta_sfs", "vsig")
 TOL = 1e-12
 
-BASE = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
+# 6^3 particles with N_ngb = 64 (the kernel's least): the simulator's cost is per candidate
+# pair, 2.8x less than at 8^3.  At 6^3 nearly every particle is a candidate of every other, so
+# the tests of the culled cell walk and of a grid rebuild run at 8^3 (CULL), where it culls.
+# (The CPU side of a pair is a compiled run: its cost is compiling, the same at any N.)
+BASE = ["case.n=6", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
         "run.progress_interval=1000"]
+CULL = ["case.n=8"]
 
 
 def _pair(*over):
@@ -66,7 +71,7 @@ def _assert_close(a, b, tol=TOL):
 def test_every_pass_matches_cpu_at_the_first_evaluation():
     """H solve, volumes, gradients, eddy viscosity, forces and dt on a jittered lattice
     (Smagorinsky: the sigma model vanishes on the initial, two-dimensional TGV)."""
-    cpu, gpu = _pair("sfs.model=smagorinsky", "sfs.filter_width=1")
+    cpu, gpu = _pair(*CULL, "sfs.model=smagorinsky", "sfs.filter_width=1")
     assert np.max(gpu.fields["eta_sfs"]) > 0          # the model really acts here
     _assert_close(cpu, gpu)
     assert gpu.dt == pytest.approx(cpu.dt, rel=TOL)
@@ -100,7 +105,7 @@ def test_three_steps_match_cpu_and_conserve_mass_and_momentum(variant):
 def test_a_grid_rebuild_inside_the_step_keeps_the_predicted_state_in_order():
     """The H solve may rebuild (and re-sort) the grid after the predicted velocity was formed;
     the step must come out as without the rebuild."""
-    cpu, gpu = _pair()
+    cpu, gpu = _pair(*CULL)
     be = gpu.backend
     dt = cpu.dt
     cpu.step(dt)
@@ -178,10 +183,9 @@ def test_float32_on_both_backends_against_float64():
 
 def _run(tmp_path, name, *over):
     out = tmp_path / name
-    # N_ngb 64 (the paper's 128 at 8^3 puts every particle in every other's stencil: the
-    # simulator's cost is per candidate, and the comparisons do not need 128)
+    # the pairs' particles (BASE): the comparisons do not need the paper's N_ngb = 128
     rc = cli_main(["run", "examples/taylor_green_paper.toml", "--output", str(out), "--force",
-                   "--set", "case.n=8", "--set", "scheme.n_ngb=64",
+                   "--set", "case.n=6", "--set", "scheme.n_ngb=64",
                    "--set", "run.progress_interval=1000"]
                   + [a for o in over for a in ("--set", o)])
     assert rc == 0
@@ -233,7 +237,9 @@ def test_delta_plus_sph_steps_match_cpu_and_conserve():
     """The second scheme's generic passes as kernels (backends/cuda.py: run_pass) and its
     density kick (advance): three steps with sigma give the CPU's state and fields; momentum
     is conserved."""
-    over = ['scheme.method="delta_plus_sph"', "fluid.eta=0.01", 'sfs.model="sigma"',
+    # at 8^3: at 6^3 the accelerations differ by 2.4e-12 of their largest (the kernel then
+    # spans 0.8 of the box, and the pair terms cancel more)
+    over = [*CULL, 'scheme.method="delta_plus_sph"', "fluid.eta=0.01", 'sfs.model="sigma"',
             "sfs.filter_width=1.0"]
     cpu, gpu = _pair(*over)
     p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)

@@ -197,9 +197,9 @@ def test_a_failure_stops_every_rank_with_one_message(tmp_path):
 
 
 def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
-    """The CUDA backend (under numba's CUDA simulator, 8^3, 3 steps): 2 ranks with
+    """The CUDA backend (under numba's CUDA simulator, 6^3, 3 steps): 2 ranks with
     host-staged halos against one process, to round-off."""
-    over = ["case.n=8", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
+    over = ["case.n=6", "scheme.n_ngb=64", "case.jitter=0.3", "case.seed=4",
             "run.backend=cuda"]
     env = {"NUMBA_ENABLE_CUDASIM": "1"}
     s = steps(tmp_path, 0, 3, over, env)

@@ -244,3 +244,49 @@ def test_checkpoint_resume_with_shifting_is_bit_for_bit(cfg_factory):
     for k in ("x", "v", "m", "H"):
         assert np.array_equal(getattr(ref.state, k), getattr(resumed.state, k)), k
     assert np.array_equal(ref.host("du")[0], resumed.host("du")[0])
+
+
+def test_diffusion_eigenvalue_is_the_largest_of_the_lattice_operator():
+    """diffusion_eigenvalue against the spectrum of the operator it bounds, built as a matrix
+    on a periodic 8^3 lattice (N_ngb = 64: the support stays within half the box): the
+    largest eigenvalue of 2 sum_j V_j G_ij (rho_j - rho_i) in units of 1/dx^2."""
+    from sphles.kernels import kernel_id, kernel_w_dw
+    from sphles.physics.mitigation import diffusion_eigenvalue
+    kid, n, n_ngb = kernel_id("wendland_c4"), 8, 64
+    H = (3.0 * n_ngb / (4.0 * math.pi)) ** (1.0 / 3.0)
+    idx = np.array(np.meshgrid(*[np.arange(n)] * 3, indexing="ij")).reshape(3, -1).T
+    d = idx[None, :, :] - idx[:, None, :]
+    d = (d + n // 2) % n - n // 2                       # minimum image
+    r = np.sqrt(np.sum(d * d, axis=2))
+    G = np.zeros_like(r)
+    for i, j in zip(*np.nonzero((r > 0) & (r < H))):
+        G[i, j] = -kernel_w_dw(kid, float(r[i, j]), H)[1] / r[i, j]
+    L = 2.0 * G - np.diag(2.0 * G.sum(axis=1))            # rho -> d rho / dt per c h delta
+    lam = float(np.max(-np.linalg.eigvalsh(L)))
+    assert diffusion_eigenvalue(kid, n_ngb) == pytest.approx(lam, rel=1e-9)
+
+
+@pytest.mark.parametrize("delta", [0.1, 0.2])
+def test_eulerian_density_diffusion_is_stable_at_its_own_step(cfg_factory, delta):
+    """Fixed particles kick m with the rates of the last predicted state, which is stable
+    only for (Courant number)(a + Lambda delta h/dx) < 1 (docs/noise_mitigation.md): a fluid
+    at rest with random 1e-9 mass noise must lose the noise's acoustic energy at the run's
+    own time step.  Without the diffusion limit of particle_timestep it grows by 1.29 per
+    step at delta = 0.1 (measured)."""
+    cfg = cfg_factory("case.name=uniform", "case.n=12", "scheme.frame=eulerian",
+                      "fluid.c_s=5.0", "fluid.p_ref=6.25", "fluid.eta=1e-4",
+                      f"scheme.density_diffusion={delta}")
+    st = make_initial_state(cfg)
+    st.m[:] *= 1.0 + 1e-9 * np.random.default_rng(1).standard_normal(st.n)
+    sim = Simulation(cfg, state=st)
+    c = cfg.fluid.c_s
+
+    def noise():
+        m, v = sim.state.m, sim.state.v
+        return math.sqrt(np.mean(c * c * ((m - m.mean()) / m.mean()) ** 2
+                                 + np.sum(v * v, axis=1)))
+    amp = []
+    for _ in range(60):
+        sim.step()
+        amp.append(noise())
+    assert amp[-1] < amp[39] < amp[19]

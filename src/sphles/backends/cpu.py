@@ -347,7 +347,8 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
         for q in range(maxs.shape[1]):
             maxs[c, q] = -np.inf
         for i in range(c * n // T, (c + 1) * n // T):
-            dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
+            dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], H[i], prm.courant,
+                                   prm.eta, prm.dt_diffusion)
             s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                       vol[i], kappa[i], row9(J, i), eta_sfs[i], dt,
                                       closure[i], prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)

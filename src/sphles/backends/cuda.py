@@ -597,7 +597,8 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
         if owned[i] == 0:       # a ghost copy (distributed runs)
             i += stride
             continue
-        dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], prm.courant, prm.eta)
+        dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], H[i], prm.courant,
+                               prm.eta, prm.dt_diffusion)
         s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                   vol[i], kappa[i], row9(J, i), eta_sfs[i], dt, closure[i],
                                   prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)

@@ -34,7 +34,7 @@ order, as the force pass does: mass and momentum are conserved to round-off.
 import math
 
 from ..jit import physics
-from ..kernels import kernel_w_dw_inv, kernel_w_inv
+from ..kernels import kernel_w_dw, kernel_w_dw_inv, kernel_w_inv
 from .geometry import pair_face_area
 
 SHIFT_NONE = 0
@@ -57,6 +57,28 @@ SHIFT_REMAPS = {"donor": SHIFT_REMAP_DONOR, "linear": SHIFT_REMAP_LINEAR}
 #: anti-clustering constants of delta+-SPH (Sun et al. 2017)
 DELTA_PLUS_R = 0.2
 DELTA_PLUS_N = 4
+
+
+def diffusion_eigenvalue(kid, n_ngb):
+    """Lambda: the largest eigenvalue of the density-diffusion operator on a cubic lattice in
+    units of c h / dx^2 (per unit delta; docs/method.md section 6c): the largest over the
+    lattice's shortest waves k of 2 sum_j V_j G_ij (1 - cos k.x_ij), G = -W'(r)/r, with the
+    support H of N_ngb neighbours (the SPH form of the MFM exchange, A_ij -> 2 V_i V_j grad W).
+    3.70 for Wendland C4 at N_ngb = 128 (the checkerboard wave)."""
+    H = (3.0 * n_ngb / (4.0 * math.pi)) ** (1.0 / 3.0)          # dx = 1
+    reach = int(math.ceil(H))
+    waves = ((math.pi, math.pi, math.pi), (math.pi, 0.0, 0.0), (math.pi, math.pi, 0.0))
+    sums = [0.0] * len(waves)
+    for i in range(-reach, reach + 1):
+        for j in range(-reach, reach + 1):
+            for k in range(-reach, reach + 1):
+                r = math.sqrt(i * i + j * j + k * k)
+                if r == 0.0 or r >= H:
+                    continue
+                g = -kernel_w_dw(kid, r, H)[1] / r
+                for w, (a, b, c) in enumerate(waves):
+                    sums[w] += 2.0 * g * (1.0 - math.cos(a * i + b * j + c * k))
+    return max(sums)
 
 
 @physics

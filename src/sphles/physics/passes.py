@@ -72,11 +72,19 @@ def filter_width(H, f):
 
 # -- time step (docs/method.md section 6) --------------------------------------------------
 @physics
-def particle_timestep(vol, vsig, rho, eta_sfs, courant, eta):
+def particle_timestep(vol, vsig, rho, eta_sfs, H, courant, eta, diffusion):
     """dt_i = C dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i / (eta + eta_SFS,i);
-    dx_i = V_i^(1/3).  The run's step is the minimum over the particles."""
+    dx_i = V_i^(1/3).  The run's step is the minimum over the particles.
+
+    ``diffusion`` = Lambda delta > 0 (the Eulerian frame with density diffusion,
+    docs/method.md section 6c): the Courant number becomes 1 / (1/C + Lambda delta h_i/dx_i),
+    h_i = H_i/2 (v_sig/2 standing for c), the limit that keeps the kick-kick on m, whose
+    predictor takes the last rates, as far inside its stability bound as C alone."""
     dx = vol ** (1.0 / 3.0)
-    dt = courant * (dx / (0.5 * vsig))
+    if diffusion > 0.0:
+        dt = (dx / (0.5 * vsig)) / (1.0 / courant + diffusion * (0.5 * H) / dx)
+    else:
+        dt = courant * (dx / (0.5 * vsig))
     visc = eta + eta_sfs
     if visc > 0.0:
         dt = min(dt, 0.25 * (dx * dx) * rho / visc)

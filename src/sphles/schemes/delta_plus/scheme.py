@@ -88,6 +88,7 @@ class DeltaPlusParams(NamedTuple):
     shift_max: float         # cap on |du| (U_ref)
     p_offset: float          # subtracted from p in the pressure force (p_ref: relative)
     viscous_operator: int = 0  # passes.VISCOUS_OPERATORS (0: Monaghan-Cleary)
+    dt_diffusion: float = 0.0  # passes.particle_timestep's diffusion limit (WCMFM's Eulerian)
 
 
 def make_params(cfg, sfs_model) -> DeltaPlusParams:

@@ -11,7 +11,8 @@ from typing import NamedTuple
 from ...kernels import kernel_id
 from ...physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from ...physics.gradients import LIMITER_CONSTANTS
-from ...physics.mitigation import SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS
+from ...physics.mitigation import (SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS,
+                                   diffusion_eigenvalue)
 from ...physics.riemann import UPWIND_SWITCHES
 from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
@@ -121,6 +122,7 @@ class SchemeParams(NamedTuple):
     shift_max: float = 0.0   # cap on |du| (U_ref)
     shift_remap: int = 2     # mitigation.SHIFT_REMAPS: donor state of the swept mass
     density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
+    dt_diffusion: float = 0.0  # Lambda delta of the time step (passes.particle_timestep; 0: off)
 
 
 #: The fields of SchemeParams that select code paths of the pair functions; the backends
@@ -157,7 +159,12 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         shift_coefficient=float(a * u_ref) if law != SHIFT_NONE else 0.0,
         shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
         shift_remap=SHIFT_REMAPS[sc.shifting_remap],
-        density_diffusion=max(0.0, float(sc.density_diffusion)))
+        density_diffusion=max(0.0, float(sc.density_diffusion)),
+        # the Eulerian frame's kick-kick on m needs it (docs/noise_mitigation.md); the
+        # Lagrangian and ALE frames are stable at C with the exchange (measured there)
+        dt_diffusion=(diffusion_eigenvalue(kernel_id(sc.kernel), n_ngb)
+                      * max(0.0, float(sc.density_diffusion))
+                      if sc.frame == "eulerian" else 0.0))
 
 
 def mass_exchange(params):

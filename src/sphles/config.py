@@ -203,7 +203,9 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                     "correction: a linear density is not diffused; 0.1 in the "
                                     "literature; 0 = off); negative: the method's default "
                                     "(wcmfm: 0, the paper; delta_plus_sph: 0.1). In wcmfm "
-                                    "a mass exchange over the faces", lo=-1.0,
+                                    "a mass exchange over the faces; in the Eulerian frame it "
+                                    "also shortens the time step (its stability limit, "
+                                    "docs/method.md section 6c)", lo=-1.0,
                                     hi=10.0),
         "neighbour_skin": Option(float, 0.12, "relative margin of the neighbour-list radius "
                                  "over H: the list (and the particles' cell order) is rebuilt "

@@ -263,7 +263,7 @@ def test_diffusion_eigenvalue_is_the_largest_of_the_lattice_operator():
         G[i, j] = -kernel_w_dw(kid, float(r[i, j]), H)[1] / r[i, j]
     L = 2.0 * G - np.diag(2.0 * G.sum(axis=1))            # rho -> d rho / dt per c h delta
     lam = float(np.max(-np.linalg.eigvalsh(L)))
-    assert diffusion_eigenvalue(kid, n_ngb) == pytest.approx(lam, rel=1e-9)
+    assert diffusion_eigenvalue(kid, H) == pytest.approx(lam, rel=1e-9)
 
 
 @pytest.mark.parametrize("delta", [0.1, 0.2])

@@ -59,13 +59,13 @@ DELTA_PLUS_R = 0.2
 DELTA_PLUS_N = 4
 
 
-def diffusion_eigenvalue(kid, n_ngb):
+def diffusion_eigenvalue(kid, H):
     """Lambda: the largest eigenvalue of the density-diffusion operator on a cubic lattice in
     units of c h / dx^2 (per unit delta; docs/method.md section 6c): the largest over the
-    lattice's shortest waves k of 2 sum_j V_j G_ij (1 - cos k.x_ij), G = -W'(r)/r, with the
-    support H of N_ngb neighbours (the SPH form of the MFM exchange, A_ij -> 2 V_i V_j grad W).
-    3.70 for Wendland C4 at N_ngb = 128 (the checkerboard wave)."""
-    H = (3.0 * n_ngb / (4.0 * math.pi)) ** (1.0 / 3.0)          # dx = 1
+    lattice's shortest waves k of 2 sum_j V_j G_ij (1 - cos k.x_ij), G = -W'(r)/r, for the
+    kernel support H in lattice spacings (the SPH form of the MFM exchange,
+    A_ij -> 2 V_i V_j grad W).  3.70 for Wendland C4 with the H of N_ngb = 128 (the
+    checkerboard wave)."""
     reach = int(math.ceil(H))
     waves = ((math.pi, math.pi, math.pi), (math.pi, 0.0, 0.0), (math.pi, math.pi, 0.0))
     sums = [0.0] * len(waves)

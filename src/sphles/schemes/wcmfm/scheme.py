@@ -16,7 +16,7 @@ from ...physics.mitigation import (SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, S
 from ...physics.riemann import UPWIND_SWITCHES
 from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
-                    SIGNAL_VELOCITY, VELOCITY, Field, Pass)
+                    SIGNAL_VELOCITY, VELOCITY, Field, Pass, lattice_smoothing_length)
 
 
 FIELDS = (
@@ -142,6 +142,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     law = SHIFT_LAWS["none" if sc.shifting == "auto" else sc.shifting]
     a = sc.shifting_coefficient if sc.shifting_coefficient >= 0 else SHIFT_COEFFICIENTS[law]
     u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
+    delta = max(0.0, float(sc.density_diffusion))
     return SchemeParams(
         kid=kernel_id(sc.kernel), n_ngb=n_ngb, h_tol=max(0.05, n_ngb / 640.0), h_max_iter=50,
         alpha_factor=alpha_factor, s_v=s_v, s_p=s_v, psi1=psi1, psi2=psi2,
@@ -159,12 +160,12 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         shift_coefficient=float(a * u_ref) if law != SHIFT_NONE else 0.0,
         shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
         shift_remap=SHIFT_REMAPS[sc.shifting_remap],
-        density_diffusion=max(0.0, float(sc.density_diffusion)),
+        density_diffusion=delta,
         # the Eulerian frame's kick-kick on m needs it (docs/noise_mitigation.md); the
         # Lagrangian and ALE frames are stable at C with the exchange (measured there)
-        dt_diffusion=(diffusion_eigenvalue(kernel_id(sc.kernel), n_ngb)
-                      * max(0.0, float(sc.density_diffusion))
-                      if sc.frame == "eulerian" else 0.0))
+        dt_diffusion=(delta * diffusion_eigenvalue(
+            kernel_id(sc.kernel), lattice_smoothing_length((1.0, 1.0, 1.0), 1, n_ngb))
+            if sc.frame == "eulerian" and delta > 0.0 else 0.0))
 
 
 def mass_exchange(params):

@@ -5,6 +5,11 @@ import os
 # device (NUMBA_ENABLE_CUDASIM=0, as benchmarks/gpu_check.sh does).  numba reads the
 # variable when it is first imported, so it is set before anything imports numba.
 os.environ.setdefault("NUMBA_ENABLE_CUDASIM", "1")
+# The suite runs many configurations on a cold cache: compile the generic loops (switches
+# read at run time, schemes.base.SPECIALISE) so that one force loop serves them all
+# instead of one build per configuration (about 50 s each).  The results are bit for bit
+# those of the specialised loops a run compiles: tests/test_jit.py runs both.
+os.environ.setdefault("SPHLES_SPECIALISE", "0")
 
 import numpy as np
 import pytest

@@ -222,3 +222,44 @@ def test_stress_viscous_operator_converges_on_a_shear_wave(cfg_factory):
         assert np.max(np.abs(p1 - p0)) < 1e-13 * scale, op
     with pytest.raises(ConfigError, match="viscous_operator"):
         cfg_factory('scheme.viscous_operator="stress"')
+
+
+def test_shift_correction_adds_the_rates_along_the_shifted_path(cfg_factory):
+    """scheme.shift_correction: a particle drifting with v + du sees dv/dt + (du . grad) v
+    and drho/dt + du . grad rho.  On a jittered lattice (du != 0) with v = (sin ky, 0, 0) and
+    rho = 1 + 0.01 sin kx the rates must change by J_i du_i and du_i . <grad rho>_i^L to
+    round-off (J[3a+b] = dv_a/dx_b: a transposed J or a wrong sign fails), where J and
+    <grad rho>^L are the renormalised gradients of those fields: k cos(ky) and 0.01 k cos(kx)
+    to their O((kH)^2) error (12 particles per wavelength, kH = 1.6: measured 7 %, required
+    within 12 %); nothing else changes."""
+    def rates(correct):
+        cfg = cfg_factory(DP, "case.name=uniform", "case.n=12", "case.jitter=0.5",
+                          "fluid.eta=0", "case.velocity=1.0",
+                          f"scheme.shift_correction={'true' if correct else 'false'}")
+        st = make_initial_state(cfg)
+        k = 2 * math.pi / st.box[1]
+        st.v[:] = 0.0
+        st.v[:, 0] = np.sin(k * st.x[:, 1])
+        sim = Simulation(cfg, state=st)
+        sim.backend.upload({"rho": 1.0 + 0.01 * np.sin(k * sim.state.x[:, 0])})
+        sim.evaluate()
+        return (sim, k, sim.acc.copy(), *(sim.host(f)[0].copy()
+                                          for f in ("drho", "du", "J", "grad_rho")))
+    sim0, k, a0, d0, du0, _, _ = rates(False)
+    sim1, _, a1, d1, du, J, grho = rates(True)
+    assert np.array_equal(sim0.state.x, sim1.state.x) and np.array_equal(du0, du)
+    assert np.median(np.abs(du)) > 1e-3
+    x = sim1.state.x
+
+    def fit(got, expect):
+        return np.sum(got * expect) / np.sum(expect * expect)
+    assert abs(fit(J[:, 1], k * np.cos(k * x[:, 1])) - 1.0) < 0.12
+    assert abs(fit(grho[:, 0], 0.01 * k * np.cos(k * x[:, 0])) - 1.0) < 0.12
+    Jdu = np.einsum("iab,ib->ia", J.reshape(-1, 3, 3), du)
+    scale = np.max(np.abs(Jdu))
+    assert scale > 1e-3
+    assert np.max(np.abs((a1 - a0) - Jdu)) < 1e-12 * (scale + np.max(np.abs(a0)))
+    dd = np.sum(du * grho, axis=1)
+    assert np.max(np.abs((d1 - d0) - dd)) < 1e-12 * (np.max(np.abs(dd)) + np.max(np.abs(d0)))
+    with pytest.raises(ConfigError, match="shift_correction"):
+        cfg_factory("scheme.shift_correction=true")

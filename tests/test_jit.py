@@ -151,3 +151,28 @@ def test_inlined_physics_functions_take_at_most_30_parameters_and_variants_keep_
         assert n <= 30, f"{f.__name__} is inlined but takes {n} parameters"
     v = real_variant(flux.pair_flux, numba.float64, (("prm.frame", 0),))
     assert v.targetoptions.get("inline") == "always"
+
+
+@pytest.mark.parametrize("backend,method,steps", [("cpu", "wcmfm", 3),
+                                                  ("cpu", "delta_plus_sph", 3),
+                                                  ("cuda", "wcmfm", 1)])
+def test_a_specialised_run_is_the_generic_run_bit_for_bit(cfg_factory, monkeypatch, backend,
+                                                          method, steps):
+    """What a run compiles (its loops and kernels with the configuration's switches as
+    constants, schemes.base.SPECIALISE) against the generic build the rest of the suite
+    runs (tests/conftest.py): the same particles after some steps, bit for bit."""
+    from sphles import Simulation
+    from sphles.schemes import base
+    cfg = cfg_factory("case.n=6", "scheme.n_ngb=64", "case.jitter=0.3",
+                      f'run.backend="{backend}"', f'scheme.method="{method}"')
+    out = {}
+    for specialise in (False, True):
+        monkeypatch.setattr(base, "SPECIALISE", specialise)
+        sim = Simulation(cfg)
+        assert bool(sim.scheme.switch_values(sim.params)) == specialise
+        for _ in range(steps):
+            sim.step()
+        o = np.argsort(sim.state.ids)
+        out[specialise] = (sim.state.x[o], sim.state.v[o], sim.acc[o], sim.dt)
+    for a, b in zip(out[False], out[True]):
+        assert np.array_equal(a, b)

@@ -58,7 +58,8 @@ def resources(tmp_path_factory):
     if not _have_ptxas():
         pytest.skip("no ptxas (pip install -e '.[cuda]')")
     out = tmp_path_factory.mktemp("ptx") / "rows.json"
-    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="0")
+    # the kernels a run compiles: specialised on the default configuration's switches
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="0", SPHLES_SPECIALISE="1")
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "kernel_resources.py"),
                         "--json", str(out), "--all-models"], env=env, capture_output=True,
                        text=True, timeout=900, cwd=ROOT)

@@ -193,6 +193,15 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                        hi=100.0),
         "shifting_velocity": Option(float, -1.0, "U_ref of the shifting velocity; negative: "
                                     "case.velocity", hi=1e6),
+        "shift_correction": Option(bool, False, "delta_plus_sph: add the rates that a "
+                                   "particle shifted off its material path by du misses, "
+                                   "(du . grad) v to dv/dt and du . grad rho to drho/dt, with "
+                                   "the renormalised gradients (the Taylor correction of Xu et "
+                                   "al. 2009 and Lind et al. 2012 as a rate; beyond the "
+                                   "delta+-SPH of Sun et al. 2017, which has none; conserves "
+                                   "mass, not momentum exactly: docs/method.md section 6d); "
+                                   "false: none (wcmfm's ALE frame carries the shift in its "
+                                   "fluxes and takes false only)"),
         "shifting_remap": Option(str, "linear", "state of the mass a shifted face sweeps: "
                                  "linear (the donor particle's limited linear reconstruction "
                                  "at the face midpoint, second order) or donor (its particle "
@@ -385,6 +394,9 @@ def _cross_checks(cfg: Config):
                               "'auto', 'none' or 'delta_plus'")
         if sc.frame != "lagrangian":
             raise ConfigError(f"scheme.frame = {sc.frame!r}: delta_plus_sph is Lagrangian")
+    elif sc.shift_correction:
+        raise ConfigError("scheme.shift_correction = true is delta_plus_sph's (wcmfm's ALE "
+                          "frame carries the shift in its face fluxes)")
     elif sc.viscous_operator != "auto":
         raise ConfigError(f"scheme.viscous_operator = {sc.viscous_operator!r} is "
                           "delta_plus_sph's (wcmfm's viscous flux is set by "

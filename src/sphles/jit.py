@@ -41,6 +41,37 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     _base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     numba.config.CACHE_DIR = str(_base / "sphles" / f"numba-{_source_hash()}")
 
+def _log_compilations(path):
+    """Append a line per outermost numba compilation to ``path``: seconds, process id,
+    function and the pytest test that ran it (PYTEST_CURRENT_TEST, which subprocesses
+    inherit): where a cold cache's time goes (docs/performance.md, the test suite)."""
+    import time
+    from numba.core import event
+
+    class Log(event.Listener):
+        depth = 0
+
+        def on_start(self, ev):
+            if self.depth == 0:
+                self.t0 = time.perf_counter()
+            self.depth += 1
+
+        def on_end(self, ev):
+            self.depth -= 1
+            if self.depth == 0:
+                name = ev.data["dispatcher"].py_func.__qualname__
+                test = os.environ.get("PYTEST_CURRENT_TEST", "-").split(" ")[0]
+                with open(path, "a") as f:
+                    f.write(f"{time.perf_counter() - self.t0:.3f}\t{os.getpid()}\t{name}\t"
+                            f"{test}\n")
+
+    event.register("numba:compile", Log())
+
+
+if os.environ.get("SPHLES_COMPILE_LOG"):
+    _log_compilations(os.environ["SPHLES_COMPILE_LOG"])
+
+
 #: SPHLES_JIT_CACHE=0 compiles without the on-disk cache (for ``inspect_asm``,
 #: ``parallel_diagnostics`` and the like, which cached code does not support).
 CACHE = os.environ.get("SPHLES_JIT_CACHE", "1") != "0"

@@ -29,6 +29,7 @@ rho, vol, J, eta_sfs, vsig, kappa, closure: the per-step summary's inputs).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -91,6 +92,13 @@ class Pass:
     functions: tuple | None = None
 
 
+#: SPHLES_SPECIALISE=0: backends compile the generic loops and kernels, with the switches
+#: read at run time, so that one build serves every configuration (a test suite on a cold
+#: cache compiles one force loop instead of one per configuration); results bit for bit
+#: the same (tests/test_jit.py), the pair loops slower.  Default 1: what runs are compiled.
+SPECIALISE = os.environ.get("SPHLES_SPECIALISE", "1") != "0"
+
+
 @dataclass(frozen=True)
 class Scheme:
     """A scheme as a unit (module docstring)."""
@@ -113,6 +121,8 @@ class Scheme:
         """(("prm.<name>", value), ...) of :attr:`switches` for this parameter record: the
         constants (jit.source_variant) of a loop or kernel whose record parameter is
         ``prm``."""
+        if not SPECIALISE:
+            return ()
         return tuple((f"prm.{k}", int(getattr(params, k))) for k in self.switches)
 
     def field_named(self, name):

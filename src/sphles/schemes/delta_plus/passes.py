@@ -147,7 +147,7 @@ def renormalisation_finish(acc, ins, outs, i, prm):
 @physics
 def particle_state(ins, k, prm):
     """(V, rho, p, vx, vy, vz, <grad rho>^L (3), mu, c, H) of particle k."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J, du = ins
     r = rho[k]
     return (vol[k], r, barotropic_pressure(r, prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma),
             v[k, 0], v[k, 1], v[k, 2], grho[k, 0], grho[k, 1], grho[k, 2],
@@ -195,7 +195,7 @@ def rates_init(ins, i, prm):
 @physics
 def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     """Add neighbour j, r < max(H_i, H_j)."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J, du = ins
     Si, d, fx, fy, fz, vs = acc
     hm = max(Si[11], H[j])
     if r2 <= 0.0 or r2 >= hm * hm:
@@ -267,10 +267,20 @@ def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, residual, kid):
 
 @physics
 def rates_finish(acc, ins, outs, i, prm):
-    """drho_i/dt, F_i, dv_i/dt = F_i / m_i and v_sig,i."""
-    x, ids, H, vol, rho, v, grho, eta_sfs, m, J = ins
+    """drho_i/dt, F_i, dv_i/dt = F_i / m_i and v_sig,i; with ``prm.shift_correction`` the
+    rates along the shifted path x' = v + du: (du_i . grad) v_i = J_i du_i added to dv_i/dt
+    (and m_i times it to F_i) and du_i . <grad rho>_i^L to drho_i/dt (docs/method.md
+    section 6d)."""
+    x, ids, H, vol, rho, v, grho, eta_sfs, m, J, du = ins
     drho, force, a, vsig = outs
     _, d, fx, fy, fz, vs = acc
+    if prm.shift_correction:
+        ux, uy, uz = du[i, 0], du[i, 1], du[i, 2]
+        d += ux * grho[i, 0] + uy * grho[i, 1] + uz * grho[i, 2]
+        mi = m[i]
+        fx += mi * (J[i, 0] * ux + J[i, 1] * uy + J[i, 2] * uz)
+        fy += mi * (J[i, 3] * ux + J[i, 4] * uy + J[i, 5] * uz)
+        fz += mi * (J[i, 6] * ux + J[i, 7] * uy + J[i, 8] * uz)
     drho[i] = d
     force[i, 0] = fx
     force[i, 1] = fy

@@ -56,7 +56,7 @@ PASSES = (
          neighbour_reads=("x", "vol", "rho", "velocity"),
          functions=(renormalisation_init, renormalisation_pair, renormalisation_finish)),
     Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
-    Pass("rates", _RATES_READS, ("drho", "force", "acc", "vsig"),
+    Pass("rates", _RATES_READS + ("du",), ("drho", "force", "acc", "vsig"),
          neighbour_reads=_RATES_READS,
          functions=(rates_init, rates_pair, rates_finish)),
     Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
@@ -89,6 +89,7 @@ class DeltaPlusParams(NamedTuple):
     p_offset: float          # subtracted from p in the pressure force (p_ref: relative)
     viscous_operator: int = 0  # passes.VISCOUS_OPERATORS (0: Monaghan-Cleary)
     dt_diffusion: float = 0.0  # passes.particle_timestep's diffusion limit (WCMFM's Eulerian)
+    shift_correction: int = 0  # 1: (du . grad) v and du . grad rho added to the rates
 
 
 def make_params(cfg, sfs_model) -> DeltaPlusParams:
@@ -113,7 +114,8 @@ def make_params(cfg, sfs_model) -> DeltaPlusParams:
         shift_coefficient=float(a * u_ref) if shifting else 0.0,
         shift_max=float(u_ref) if shifting else 0.0,
         p_offset=0.0 if sc.flux_pressure == "absolute" else float(fl.p_ref),
-        viscous_operator=op)
+        viscous_operator=op,
+        shift_correction=int(bool(sc.shift_correction) and shifting and a * u_ref > 0.0))
 
 
 def initial_fields(cfg, state, n_total, box):

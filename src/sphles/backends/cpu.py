@@ -9,6 +9,7 @@ every backend), so the pair's exchange is one computation and antisymmetric bit 
 """
 from __future__ import annotations
 
+import hashlib
 import time
 
 import numba
@@ -16,7 +17,7 @@ import numpy as np
 from numba import prange
 
 from .. import neighbours as nb
-from ..jit import FASTMATH, loop, physics, real_variant
+from ..jit import CACHE, FASTMATH, loop, physics, real_variant
 from ..kernels import kernel_w_dw
 from ..physics.geometry import face_area
 from ..physics.passes import (conservative_kick, displacement_squared, drift, filter_width,
@@ -92,12 +93,21 @@ def gradient_loop(x, box, start, end, nbr, H, rho, v, prm, B, kappa, grho, gp, J
         store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
 
 
-@loop
-def eddy_viscosity_loop(J, rho, H, prm, model, out):
-    """Pass 'eddy_viscosity': eta_SFS_i = model(J_i, rho_i, Delta_i, C)."""
+_EDDY_VISCOSITY_LOOP = """
+def {name}(J, rho, H, prm, out):
     for i in prange(J.shape[0]):
         out[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width),
                        prm.sfs_constant)
+"""
+
+
+def eddy_viscosity_loop(model):
+    """Pass 'eddy_viscosity': eta_SFS_i = model(J_i, rho_i, Delta_i, C), the loop built for
+    ``model`` (a global of its build, not an argument: numba's on-disk cache cannot keep a
+    loop that takes a function as an argument, so every process compiled it again)."""
+    return _generated_loop(f"eddy_viscosity_loop__{_tag(model)}", _EDDY_VISCOSITY_LOOP,
+                           {"model": model, "row9": row9, "filter_width": filter_width},
+                           (model,))
 
 
 #: Fixed number of particle chunks of the force pass.  Each chunk accumulates into its own
@@ -361,41 +371,68 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
 
 
 # -- the generic loops of a scheme's passes (schemes.base.Pass.functions) ----------------------
-_GENERIC = {}
+_GENERATED = {}
+
+
+def _tag(fn):
+    """module_name of a compiled function (a dispatcher): part of a generated loop's name."""
+    f = fn.py_func
+    return f"{f.__module__.replace('.', '_')}__{f.__name__}"
+
+
+def _generated_loop(name, template, namespace, functions):
+    """njit(parallel) of the loop ``template`` (source with ``{name}``), its names resolved
+    in ``namespace``: compiled under this file's name and a name that says what it calls, so
+    that numba's on-disk cache (which indexes a function by file and name) keeps it across
+    processes, as it keeps the other loops.  Only when every function it calls is sphles'
+    own (whose source the cache directory's hash covers, jit._source_hash): a plugin's
+    function could change under a kept loop."""
+    if name not in _GENERATED:
+        # the cache's file names hold the function's name: a digest of it, for length
+        short = f"{name.split('__', 1)[0]}_{hashlib.sha1(name.encode()).hexdigest()[:16]}"
+        ns = {"__name__": __name__, "np": np, "prange": prange, "separation": separation,
+              **namespace}
+        exec(compile(template.format(name=short), __file__, "exec"), ns)
+        cache = CACHE and all(f.py_func.__module__.startswith("sphles.") for f in functions)
+        _GENERATED[name] = numba.njit(parallel=True, fastmath=FASTMATH, error_model="numpy",
+                                      cache=cache)(ns[short])
+    return _GENERATED[name]
+
+
+_PAIR_PASS_LOOP = """
+def {name}(x, box, start, end, nbr, ins, outs, prm):
+    for p in prange(start.shape[0]):
+        i = np.int64(p)         # signed: the pair functions mix i and j
+        acc = init(ins, i, prm)
+        for k in range(start[i], end[i]):
+            j = np.int64(nbr[k])
+            dx, dy, dz, r2 = separation(x, i, j, box)
+            acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
+        finish(acc, ins, outs, i, prm)
+"""
+_PARTICLE_PASS_LOOP = """
+def {name}(n, ins, outs, prm):
+    for i in prange(n):
+        finish(None, ins, outs, i, prm)
+"""
 
 
 def pair_pass_loop(init, pair, finish, kid):
-    """The compiled gather loop of a generic pair pass (one per pass and kernel, cached): for
-    every owned particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's
-    outputs.  The kernel id reaches ``pair`` as a compile-time constant: with a run-time id
-    the kernel's branches keep LLVM from vectorising the neighbour loop (measured 3-4x slower
+    """The compiled gather loop of a generic pair pass (one per pass and kernel): for every
+    owned particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's outputs.
+    The kernel id reaches ``pair`` as a compile-time constant: with a run-time id the
+    kernel's branches keep LLVM from vectorising the neighbour loop (measured 3-4x slower
     for delta+-SPH's renormalisation pass)."""
-    key = (init, pair, finish, int(kid))
-    if key not in _GENERIC:
-        KID = int(kid)
-
-        def run(x, box, start, end, nbr, ins, outs, prm):
-            for p in prange(start.shape[0]):
-                i = np.int64(p)         # signed: the pair functions mix i and j
-                acc = init(ins, i, prm)
-                for k in range(start[i], end[i]):
-                    j = np.int64(nbr[k])
-                    dx, dy, dz, r2 = separation(x, i, j, box)
-                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
-                finish(acc, ins, outs, i, prm)
-        _GENERIC[key] = numba.njit(parallel=True, fastmath=FASTMATH, error_model="numpy")(run)
-    return _GENERIC[key]
+    name = f"pair_pass__{_tag(init)}__{_tag(pair)}__{_tag(finish)}__kid{int(kid)}"
+    return _generated_loop(name, _PAIR_PASS_LOOP, {"init": init, "pair": pair,
+                                                   "finish": finish, "KID": int(kid)},
+                           (init, pair, finish))
 
 
 def particle_pass_loop(finish):
     """The compiled loop of a generic particle pass: ``finish(None, ins, outs, i, prm)``."""
-    if finish not in _GENERIC:
-        def run(n, ins, outs, prm):
-            for i in prange(n):
-                finish(None, ins, outs, i, prm)
-        _GENERIC[finish] = numba.njit(parallel=True, fastmath=FASTMATH,
-                                      error_model="numpy")(run)
-    return _GENERIC[finish]
+    return _generated_loop(f"particle_pass__{_tag(finish)}", _PARTICLE_PASS_LOOP,
+                           {"finish": finish}, (finish,))
 
 
 @loop
@@ -598,8 +635,8 @@ class CPUBackend(Backend):
 
     def eddy_viscosity(self):
         t0 = time.perf_counter()
-        eddy_viscosity_loop(self.own("J"), self.own("rho"), self.own("H"), self.params,
-                            self.sfs_function, self.own("eta_sfs"))
+        eddy_viscosity_loop(self.sfs_function)(self.own("J"), self.own("rho"), self.own("H"),
+                                               self.params, self.own("eta_sfs"))
         self.add_time("sfs", time.perf_counter() - t0)
         self._stale("eddy_viscosity")
 

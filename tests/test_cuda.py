@@ -260,6 +260,18 @@ def test_delta_plus_sph_steps_match_cpu_and_conserve():
     assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
 
 
+def test_delta_plus_sph_shift_correction_matches_cpu():
+    """scheme.shift_correction's rates (J du, du . grad rho) in the generic rates kernel:
+    the first evaluation on a jittered lattice gives the CPU's rates."""
+    cpu, gpu = _pair(*CULL, 'scheme.method="delta_plus_sph"', "scheme.shift_correction=true")
+    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
+    for k in ("drho", "acc", "force", "du"):
+        A, B = cpu.host(k)[0][ia], gpu.host(k)[0][ib]
+        scale = float(np.max(np.abs(A)))
+        assert scale > 0, k
+        assert float(np.max(np.abs(A - B))) <= TOL * scale, k
+
+
 def test_delta_plus_sph_float32_kernels_against_float64():
     """The generic pass kernels' float32 variants (jit.source_variant of the factory
     closures): three steps agree with the float64 CPU run to float32 round-off (measured

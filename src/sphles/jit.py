@@ -41,6 +41,7 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     _base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     numba.config.CACHE_DIR = str(_base / "sphles" / f"numba-{_source_hash()}")
 
+
 def _log_compilations(path):
     """Append a line per outermost numba compilation to ``path``: seconds, process id,
     function and the pytest test that ran it (PYTEST_CURRENT_TEST, which subprocesses

@@ -106,8 +106,7 @@ def eddy_viscosity_loop(model):
     ``model`` (a global of its build, not an argument: numba's on-disk cache cannot keep a
     loop that takes a function as an argument, so every process compiled it again)."""
     return _generated_loop(f"eddy_viscosity_loop__{_tag(model)}", _EDDY_VISCOSITY_LOOP,
-                           {"model": model, "row9": row9, "filter_width": filter_width},
-                           (model,))
+                           {"model": model, "row9": row9, "filter_width": filter_width})
 
 
 #: Fixed number of particle chunks of the force pass.  Each chunk accumulates into its own
@@ -380,20 +379,21 @@ def _tag(fn):
     return f"{f.__module__.replace('.', '_')}__{f.__name__}"
 
 
-def _generated_loop(name, template, namespace, functions):
+def _generated_loop(name, template, namespace):
     """njit(parallel) of the loop ``template`` (source with ``{name}``), its names resolved
     in ``namespace``: compiled under this file's name and a name that says what it calls, so
     that numba's on-disk cache (which indexes a function by file and name) keeps it across
-    processes, as it keeps the other loops.  Only when every function it calls is sphles'
-    own (whose source the cache directory's hash covers, jit._source_hash): a plugin's
-    function could change under a kept loop."""
+    processes, as it keeps the other loops.  Only when every compiled function of
+    ``namespace`` is sphles' own (whose source the cache directory's hash covers,
+    jit._source_hash): a plugin's function could change under a kept loop."""
     if name not in _GENERATED:
         # the cache's file names hold the function's name: a digest of it, for length
         short = f"{name.split('__', 1)[0]}_{hashlib.sha1(name.encode()).hexdigest()[:16]}"
         ns = {"__name__": __name__, "np": np, "prange": prange, "separation": separation,
               **namespace}
         exec(compile(template.format(name=short), __file__, "exec"), ns)
-        cache = CACHE and all(f.py_func.__module__.startswith("sphles.") for f in functions)
+        cache = CACHE and all(f.py_func.__module__.startswith("sphles.")
+                              for f in namespace.values() if hasattr(f, "py_func"))
         _GENERATED[name] = numba.njit(parallel=True, fastmath=FASTMATH, error_model="numpy",
                                       cache=cache)(ns[short])
     return _GENERATED[name]
@@ -425,14 +425,13 @@ def pair_pass_loop(init, pair, finish, kid):
     for delta+-SPH's renormalisation pass)."""
     name = f"pair_pass__{_tag(init)}__{_tag(pair)}__{_tag(finish)}__kid{int(kid)}"
     return _generated_loop(name, _PAIR_PASS_LOOP, {"init": init, "pair": pair,
-                                                   "finish": finish, "KID": int(kid)},
-                           (init, pair, finish))
+                                                   "finish": finish, "KID": int(kid)})
 
 
 def particle_pass_loop(finish):
     """The compiled loop of a generic particle pass: ``finish(None, ins, outs, i, prm)``."""
     return _generated_loop(f"particle_pass__{_tag(finish)}", _PARTICLE_PASS_LOOP,
-                           {"finish": finish}, (finish,))
+                           {"finish": finish})
 
 
 @loop

@@ -147,6 +147,28 @@ def test_failed_run_is_recorded_not_retried_and_redone_on_request(tmp_path, caps
     assert main(["study", str(p), "-o", str(out), "--redo", "nosuch"]) == 2
 
 
+def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys):
+    p = _study(tmp_path, TWO + '\n[[run]]\nname = "sigma_hi"\nset = ["case.n=10"]\n')
+    out = tmp_path / "out"
+    assert main(["study", str(p), "-o", str(out), "--no-report", "--only", "sigma*"]) == 0
+    assert "1 not selected" in capsys.readouterr().out
+    assert not (out / "wcmfm").exists()
+    assert (out / "sigma" / "analysis" / "analysis.h5").exists()
+    assert (out / "sigma_hi" / "analysis" / "analysis.h5").exists()
+    # the rest later, into the same directory; the finished ones are not redone
+    assert main(["study", str(p), "-o", str(out), "--only", "wcmfm"]) == 0
+    so = capsys.readouterr().out
+    assert re.search(r"sigma\s+not-selected", so) and "start wcmfm" in so
+    assert "start sigma" not in so
+    rec = json.loads((out / "study.json").read_text())
+    assert {n: r["status"] for n, r in rec["runs"].items()} == {
+        "wcmfm": "done", "sigma": "done", "sigma_hi": "done"}
+    assert set(rec["definition"]) == {"wcmfm", "sigma", "sigma_hi"}
+    # a pattern that matches nothing is an error before anything runs
+    assert main(["study", str(p), "-o", str(out), "--only", "nosuch*"]) == 2
+    assert "matches no run" in capsys.readouterr().err
+
+
 def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
     p = _study(tmp_path, '[[run]]\nname = "a"\nset = ["run.t_end=0.2"]\n')
     out = tmp_path / "out"

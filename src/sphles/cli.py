@@ -181,6 +181,9 @@ def build_parser():
     st.add_argument("--force", action="store_true",
                     help="redo every run, even finished ones")
     st.add_argument("--redo", nargs="+", metavar="NAME", help="redo these runs")
+    st.add_argument("--only", nargs="+", metavar="PATTERN",
+                    help="run only the runs these names or shell patterns match (e.g. "
+                         "'*_hi'); the others are left as they are")
     st.add_argument("--dry-run", action="store_true",
                     help="print what would be done and exit")
     st.add_argument("--progress-interval", type=float, default=30.0,

@@ -23,13 +23,17 @@ before the first one starts.
 Runs are resumable: a finished run (checkpoint at t_end) is skipped, an interrupted one
 resumes from its checkpoint, and one whose configuration changed is an error (``--force``
 redoes it).  A run that failed (exit 3: the state check stopped it) is not retried unless
-named with ``--redo``.  ``--jobs K`` runs K at a time, each with cores/K threads.  The
+named with ``--redo``.  ``--only PATTERN ...`` (shell-style names, e.g. ``'*_hi'``) runs
+and analyses only the runs it matches and leaves the others as they are, so a large study can
+be run in parts into one directory; the report shows every run with its status.  ``--jobs K``
+runs K at a time, each with cores/K threads.  The
 study's bookkeeping is ``DIR/study.json`` (definition, resolved configurations, status and
 wall time of each run); each run's output goes to ``DIR/<name>/run.log``.
 """
 from __future__ import annotations
 
 import json
+import fnmatch
 import math
 import os
 import platform
@@ -219,15 +223,21 @@ class StudyRunner:
     """Plans, runs and records a study (see the module docstring)."""
 
     def __init__(self, study: Study, out: Path, jobs=1, force=False, redo=(),
-                 progress_interval=30.0, stream=None, cli_overrides=()):
+                 progress_interval=30.0, stream=None, cli_overrides=(), only=()):
         self.study, self.out, self.jobs = study, Path(out), max(1, int(jobs))
-        self.force, self.redo = force, set(redo)
+        self.force, self.redo, self.only = force, set(redo), list(only)
         self.progress_interval = progress_interval
         self.stream = sys.stdout if stream is None else stream
         self.cli_overrides = list(cli_overrides)
         unknown = self.redo - {r.name for r in study.runs}
         if unknown:
             raise ConfigError(f"--redo {sorted(unknown)}: no such run in the study")
+        names = [r.name for r in study.runs]
+        unmatched = [p for p in self.only
+                     if not any(fnmatch.fnmatchcase(n, p) for n in names)]
+        if unmatched:
+            raise ConfigError(f"--only {unmatched}: matches no run of the study "
+                              f"({', '.join(names)})")
         self.record = self._read_record()
         self.machine = machine_info()
 
@@ -266,11 +276,15 @@ class StudyRunner:
 
     # ---------------------------------------------------------------- planning
     def plan(self):
-        """[(run, action, detail)] with action in done, analyze, resume, run, skip-failed."""
+        """[(run, action, detail)] with action in done, analyze, resume, run, skip-failed,
+        not-selected (outside --only)."""
         plan = []
         for r in self.study.runs:
             d = self.out / r.name
             rec = self._status(r.name)
+            if self.only and not any(fnmatch.fnmatchcase(r.name, p) for p in self.only):
+                plan.append((r, "not-selected", "not in --only"))
+                continue
             t_end = r.config.run.t_end
             if r.name in self.redo or self.force or not (d / "config.toml").exists():
                 plan.append((r, "run", ""))
@@ -328,7 +342,9 @@ class StudyRunner:
         w = self.stream.write
         w(f"study {self.study.name}: {len(plan)} runs in {self.out} "
           f"({sum(a == 'done' for _, a, _ in plan)} done, {len(todo)} to do, "
-          f"{sum(a == 'skip-failed' for _, a, _ in plan)} failed earlier); "
+          f"{sum(a == 'skip-failed' for _, a, _ in plan)} failed earlier"
+          + (f", {sum(a == 'not-selected' for _, a, _ in plan)} not selected"
+             if self.only else "") + "); "
           f"{self.jobs} at a time\n")
         for r, a, detail in plan:
             w(f"  {r.name:28s} {a:12s} {detail}\n")
@@ -451,7 +467,7 @@ def main_study(args):
     out = Path(args.output or Path("runs") / "studies" / study.name)
     runner = StudyRunner(study, out, jobs=args.jobs, force=args.force, redo=args.redo or (),
                          progress_interval=args.progress_interval,
-                         cli_overrides=args.set or [])
+                         cli_overrides=args.set or [], only=args.only or ())
     if args.dry_run:
         print(f"study {study.name}: base {study.base}; output {out}")
         for r, a, detail in runner.plan():

@@ -13,7 +13,10 @@ with max |k_i| <= --smooth-k, by the particle quadrature sum_i dv_i exp(-i k.x_i
 the rest, the particle-scale noise: sqrt(smooth^2 + noise^2) = the L2 error.
 ``--modes`` adds two parts of that error: the vortex's amplitude (signed; > 0: too little
 dissipation) and the acoustic mode (the longitudinal part of k = (±2, 0), (0, ±2), the shape
-of the vortex's pressure field).  ``--arrangement`` adds the consistency of the final
+of the vortex's pressure field).  ``--mode-times T ...`` prints both at those times, with the
+acoustic mode of the run and of the solution (volume-weighted quadrature): the acoustic error
+is a free sound wave, so its value at t_end depends on its phase and its envelope over a
+period is the measure.  ``--arrangement`` adds the consistency of the final
 arrangement, with the exact vortex sampled at the particles: the error of delta+-SPH's
 renormalised gradient J, split as above (smooth: the kernel's O((kH)^2) error; particle-scale:
 the disorder's), and the run's viscous operator against nu lap u (factor and scatter), at
@@ -82,14 +85,20 @@ def tgv_config(method, n, re, mach, extra):
                               f"fluid.eta={1.0 / re}", f'scheme.method="{method}"', *extra])
 
 
-def run(method, n, re, t_end, mach, extra):
+def run(method, n, re, t_end, mach, extra, stops=(), at_stop=None):
+    """The run to t_end; ``at_stop(sim)`` is called at each of the times ``stops`` (the steps
+    are cut to land on them)."""
     nu = 1.0 / re                        # V0 = 1, k = 1
     sim = Simulation(tgv_config(method, n, re, mach, extra))
     vol = float(np.prod(sim.box))
     ts, es = [0.0], [0.5 * float(np.sum(sim.state.m * np.sum(sim.state.v ** 2, 1))) / vol]
+    stops = sorted(t for t in stops if 0.0 < t <= t_end)
     t0 = time.perf_counter()
     while sim.t < t_end - 1e-12:
-        sim.step(min(sim.dt, t_end - sim.t))
+        target = next((t for t in stops if t > sim.t + 1e-12), t_end)
+        sim.step(min(sim.dt, target - sim.t))
+        if at_stop is not None and abs(sim.t - target) < 1e-12 and target in stops:
+            at_stop(sim)
         ts.append(sim.t)
         es.append(0.5 * float(np.sum(sim.state.m * np.sum(sim.state.v ** 2, 1))) / vol)
     wall = time.perf_counter() - t0
@@ -129,6 +138,44 @@ def mode_errors(sim, uv):
         c = dv @ np.exp(-1j * (kx * x[:, 0] + ky * x[:, 1])) / len(x)
         e2 += 2.0 * abs((kx * c[0] + ky * c[1]) / math.hypot(kx, ky)) ** 2
     return vortex, math.sqrt(e2 * len(x) / float(np.sum(uv ** 2)))
+
+
+def acoustic_amplitudes(x, w, field):
+    """rms amplitude of the longitudinal part of the modes (±2, 0), (0, ±2) of a velocity
+    field (2, N) at the particles x, by the quadrature with the weights w (sum 1: the
+    particles' volumes, so that the vortex's own mode does not alias into (2, 0) on a
+    deformed arrangement), and the complex coefficient of (2, 0)."""
+    e2, c20 = 0.0, 0j
+    for kx, ky in ((2, 0), (0, 2)):
+        c = (field * w) @ np.exp(-1j * (kx * x[:, 0] + ky * x[:, 1]))
+        cl = (kx * c[0] + ky * c[1]) / math.hypot(kx, ky)
+        e2 += 2.0 * abs(cl) ** 2
+        if kx:
+            c20 = cl
+    return math.sqrt(e2), c20
+
+
+def mode_history(ref_solver_factory):
+    """A callback for :func:`run` that prints, at each stop, the vortex's amplitude error and
+    the acoustic mode of the run, of the compressible solution (advanced alongside) and of
+    their difference, relative to the solution's rms velocity."""
+    ref = ref_solver_factory()
+
+    def at_stop(sim):
+        ref.advance(sim.t)
+        x, v = sim.state.x, sim.state.v
+        uv = ref.velocity_at(x[:, 0], x[:, 1])
+        rms = math.sqrt(float(np.sum(uv ** 2)) / len(x))
+        vortex, _ = mode_errors(sim, uv)
+        w = sim.state.m / sim.host("rho")[0]
+        w = w / np.sum(w)
+        a_run, c_run = acoustic_amplitudes(x, w, v[:, :2].T)
+        a_ref, c_ref = acoustic_amplitudes(x, w, uv)
+        a_err, _ = acoustic_amplitudes(x, w, v[:, :2].T - uv)
+        print(f"  t = {sim.t:.3f}: vortex amplitude {vortex:+.3e}; acoustic run {a_run / rms:.3e}"
+              f" (2,0) {c_run / rms:.2e}, solution {a_ref / rms:.3e} (2,0) {c_ref / rms:.2e},"
+              f" error {a_err / rms:.3e}", flush=True)
+    return at_stop
 
 
 def arrangement_errors(sim, kmax, extra):
@@ -186,6 +233,10 @@ def main(argv=None):
     ap.add_argument("--modes", action="store_true",
                     help="with --reference compressible: the error of the vortex mode and "
                          "of the acoustic mode (module docstring)")
+    ap.add_argument("--mode-times", nargs="+", type=float, default=[],
+                    help="with --reference compressible: the vortex amplitude and acoustic "
+                         "mode of the run and of the solution at these times (whether the "
+                         "acoustic error is a phase or an amplitude error)")
     ap.add_argument("--arrangement", action="store_true",
                     help="the consistency error of the final arrangement (module docstring)")
     a = ap.parse_args(argv)
@@ -210,7 +261,13 @@ def main(argv=None):
     for method in a.methods:
         prev = prev_wc = None
         for n in a.n:
-            rate, err, steps, wall, sim = run(method, n, a.re, a.t_end, a.mach, a.set)
+            hist = None
+            if wc and a.mode_times:
+                print(f"{method} {n}^2: modes over time", flush=True)
+                hist = mode_history(lambda: compressible_tgv2d.CompressibleTGV2D(
+                    64, re=a.re, mach=a.mach))
+            rate, err, steps, wall, sim = run(method, n, a.re, a.t_end, a.mach, a.set,
+                                              a.mode_times, hist)
             if a.save:
                 Path(a.save).mkdir(parents=True, exist_ok=True)
                 np.savez(Path(a.save) / f"{method}_{n}.npz", x=sim.state.x, v=sim.state.v,

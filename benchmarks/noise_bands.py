@@ -176,7 +176,11 @@ def main(argv=None):
     runs = list(a.runs)
     if a.study:
         st = json.loads((Path(a.study) / "study.json").read_text())
-        runs += [str(Path(a.study) / name) for name in st["runs"]]
+        names = st.get("order") or list(st["runs"])
+        missing = [n for n in names if not (Path(a.study) / n / "series.csv").exists()]
+        if missing:             # a study run in parts (sphles study --only): the rest later
+            print(f"not run yet (left out): {', '.join(missing)}", file=sys.stderr)
+        runs += [str(Path(a.study) / n) for n in names if n not in missing]
     if not runs:
         p.error("no runs")
     rows = run_rows(runs, a.times)

@@ -16,7 +16,9 @@ dissipation) and the acoustic mode (the longitudinal part of k = (Â±2, 0), (0, Â
 of the vortex's pressure field).  ``--mode-times T ...`` prints both at those times, with the
 acoustic mode of the run and of the solution (volume-weighted quadrature): the acoustic error
 is a free sound wave, so its value at t_end depends on its phase and its envelope over a
-period is the measure.  ``--arrangement`` adds the consistency of the final
+period is the measure: the run's line then adds the rms of the L2 error and the acoustic
+envelope over the stops in the last sound period (pi Ma), measures of the convergence that do
+not depend on that phase.  ``--arrangement`` adds the consistency of the final
 arrangement, with the exact vortex sampled at the particles: the error of delta+-SPH's
 renormalised gradient J, split as above (smooth: the kernel's O((kH)^2) error; particle-scale:
 the disorder's), and the run's viscous operator against nu lap u (factor and scatter), at
@@ -158,7 +160,8 @@ def acoustic_amplitudes(x, w, field):
 def mode_history(ref_solver_factory):
     """A callback for :func:`run` that prints, at each stop, the vortex's amplitude error and
     the acoustic mode of the run, of the compressible solution (advanced alongside) and of
-    their difference, relative to the solution's rms velocity."""
+    their difference, relative to the solution's rms velocity.  ``at_stop.history`` keeps
+    (t, L2 error against the solution, acoustic error) for :func:`last_period`."""
     ref = ref_solver_factory()
 
     def at_stop(sim):
@@ -166,6 +169,7 @@ def mode_history(ref_solver_factory):
         x, v = sim.state.x, sim.state.v
         uv = ref.velocity_at(x[:, 0], x[:, 1])
         rms = math.sqrt(float(np.sum(uv ** 2)) / len(x))
+        l2, _, _ = compressible_errors(sim, uv, 1)
         vortex, _ = mode_errors(sim, uv)
         w = sim.state.m / sim.host("rho")[0]
         w = w / np.sum(w)
@@ -175,7 +179,18 @@ def mode_history(ref_solver_factory):
         print(f"  t = {sim.t:.3f}: vortex amplitude {vortex:+.3e}; acoustic run {a_run / rms:.3e}"
               f" (2,0) {c_run / rms:.2e}, solution {a_ref / rms:.3e} (2,0) {c_ref / rms:.2e},"
               f" error {a_err / rms:.3e}", flush=True)
+        at_stop.history.append((sim.t, l2, a_err / rms))
+    at_stop.history = []
     return at_stop
+
+
+def last_period(history, t_end, period):
+    """(rms of the L2 error, largest acoustic error, number of stops) over the stops in
+    (t_end - period, t_end]: measures that do not depend on the sound wave's phase."""
+    h = [(e, a) for t, e, a in history if t > t_end - period - 1e-9]
+    if not h:
+        return math.nan, math.nan, 0
+    return math.sqrt(sum(e * e for e, _ in h) / len(h)), max(a for _, a in h), len(h)
 
 
 def arrangement_errors(sim, kmax, extra):
@@ -268,6 +283,11 @@ def main(argv=None):
                     64, re=a.re, mach=a.mach))
             rate, err, steps, wall, sim = run(method, n, a.re, a.t_end, a.mach, a.set,
                                               a.mode_times, hist)
+            if hist is not None:
+                period = math.pi * a.mach          # of the k = 2 sound wave: 2 pi / (2 c_s)
+                l2, env, k = last_period(hist.history, a.t_end, period)
+                print(f"  last sound period ({k} stops in t > {a.t_end - period:.3f}): L2 vs "
+                      f"compressible rms {l2:.3e}, acoustic envelope {env:.3e}", flush=True)
             if a.save:
                 Path(a.save).mkdir(parents=True, exist_ok=True)
                 np.savez(Path(a.save) / f"{method}_{n}.npz", x=sim.state.x, v=sim.state.v,

@@ -134,12 +134,9 @@ def mode_errors(sim, uv):
     x, v = sim.state.x, sim.state.v
     shape = compressible_tgv2d.incompressible_velocity(x[:, 0], x[:, 1], 0.0)
     vortex = float(np.sum(v[:, :2].T * shape) / np.sum(uv * shape)) - 1.0
-    dv = v[:, :2].T - uv
-    e2 = 0.0
-    for kx, ky in ((2, 0), (0, 2)):      # each with its conjugate (-kx, -ky): factor 2
-        c = dv @ np.exp(-1j * (kx * x[:, 0] + ky * x[:, 1])) / len(x)
-        e2 += 2.0 * abs((kx * c[0] + ky * c[1]) / math.hypot(kx, ky)) ** 2
-    return vortex, math.sqrt(e2 * len(x) / float(np.sum(uv ** 2)))
+    n = len(x)
+    acoustic, _ = acoustic_amplitudes(x, np.full(n, 1.0 / n), v[:, :2].T - uv)
+    return vortex, acoustic / math.sqrt(float(np.sum(uv ** 2)) / n)
 
 
 def acoustic_amplitudes(x, w, field):
@@ -148,7 +145,7 @@ def acoustic_amplitudes(x, w, field):
     particles' volumes, so that the vortex's own mode does not alias into (2, 0) on a
     deformed arrangement), and the complex coefficient of (2, 0)."""
     e2, c20 = 0.0, 0j
-    for kx, ky in ((2, 0), (0, 2)):
+    for kx, ky in ((2, 0), (0, 2)):      # each with its conjugate (-kx, -ky): factor 2
         c = (field * w) @ np.exp(-1j * (kx * x[:, 0] + ky * x[:, 1]))
         cl = (kx * c[0] + ky * c[1]) / math.hypot(kx, ky)
         e2 += 2.0 * abs(cl) ** 2
@@ -157,12 +154,12 @@ def acoustic_amplitudes(x, w, field):
     return math.sqrt(e2), c20
 
 
-def mode_history(ref_solver_factory):
+def mode_history(ref):
     """A callback for :func:`run` that prints, at each stop, the vortex's amplitude error and
     the acoustic mode of the run, of the compressible solution (advanced alongside) and of
     their difference, relative to the solution's rms velocity.  ``at_stop.history`` keeps
-    (t, L2 error against the solution, acoustic error) for :func:`last_period`."""
-    ref = ref_solver_factory()
+    (t, L2 error against the solution, acoustic error) for :func:`last_period`.  ``ref``: a
+    compressible_tgv2d.CompressibleTGV2D at t = 0."""
 
     def at_stop(sim):
         ref.advance(sim.t)
@@ -279,8 +276,8 @@ def main(argv=None):
             hist = None
             if wc and a.mode_times:
                 print(f"{method} {n}^2: modes over time", flush=True)
-                hist = mode_history(lambda: compressible_tgv2d.CompressibleTGV2D(
-                    64, re=a.re, mach=a.mach))
+                hist = mode_history(compressible_tgv2d.CompressibleTGV2D(64, re=a.re,
+                                                                         mach=a.mach))
             rate, err, steps, wall, sim = run(method, n, a.re, a.t_end, a.mach, a.set,
                                               a.mode_times, hist)
             if hist is not None:

@@ -32,8 +32,8 @@ wall time of each run); each run's output goes to ``DIR/<name>/run.log``.
 """
 from __future__ import annotations
 
-import json
 import fnmatch
+import json
 import math
 import os
 import platform
@@ -229,15 +229,17 @@ class StudyRunner:
         self.progress_interval = progress_interval
         self.stream = sys.stdout if stream is None else stream
         self.cli_overrides = list(cli_overrides)
-        unknown = self.redo - {r.name for r in study.runs}
+        names = [r.name for r in study.runs]
+        unknown = self.redo - set(names)
         if unknown:
             raise ConfigError(f"--redo {sorted(unknown)}: no such run in the study")
-        names = [r.name for r in study.runs]
-        unmatched = [p for p in self.only
-                     if not any(fnmatch.fnmatchcase(n, p) for n in names)]
+        matches = {p: [n for n in names if fnmatch.fnmatchcase(n, p)] for p in self.only}
+        unmatched = [p for p, m in matches.items() if not m]
         if unmatched:
             raise ConfigError(f"--only {unmatched}: matches no run of the study "
                               f"({', '.join(names)})")
+        #: the runs --only selects (all without it)
+        self.selected = set().union(*matches.values()) if self.only else set(names)
         self.record = self._read_record()
         self.machine = machine_info()
 
@@ -282,7 +284,7 @@ class StudyRunner:
         for r in self.study.runs:
             d = self.out / r.name
             rec = self._status(r.name)
-            if self.only and not any(fnmatch.fnmatchcase(r.name, p) for p in self.only):
+            if r.name not in self.selected:
                 plan.append((r, "not-selected", "not in --only"))
                 continue
             t_end = r.config.run.t_end

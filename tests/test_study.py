@@ -154,6 +154,13 @@ def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys):
     assert "1 not selected" in capsys.readouterr().out
     assert not (out / "wcmfm").exists()
     assert (out / "sigma" / "analysis" / "analysis.h5").exists()
+    # the report shows a run not yet started with its planned configuration
+    from sphles.report import load_runs, runs_table
+    runs = {r.name: r for r in load_runs(out)[1]}
+    assert runs["wcmfm"].status == "not started" and runs["wcmfm"].label == "WCMFM 8³"
+    rows = {row[0]: row for row in runs_table(list(runs.values()))[1]}
+    assert rows["wcmfm"][2:4] == ["8³", "none"] and rows["sigma"][3] == "sigma f = 1"
+    assert rows["sigma_hi"][2] == "10³"
     assert (out / "sigma_hi" / "analysis" / "analysis.h5").exists()
     # the rest later, into the same directory; the finished ones are not redone
     assert main(["study", str(p), "-o", str(out), "--only", "wcmfm"]) == 0

@@ -54,13 +54,16 @@ DPI = 110
 class ReportRun:
     """What the report needs of one run directory."""
 
-    def __init__(self, name, run_dir, label="", figures=None, record=None):
+    def __init__(self, name, run_dir, label="", figures=None, record=None, planned_config=""):
         self.name, self.dir = name, Path(run_dir)
         self.record = record or {}
         self.config = {}
         p = self.dir / "config.toml"
         if p.exists():
             self.config = tomllib.loads(p.read_text())
+        elif planned_config:
+            # not started: the configuration the study resolved for it (study.json)
+            self.config = tomllib.loads(planned_config)
         self.label = _format_label(label or name, self.config)
         self.figures = {f: _format_label(lab, self.config) for f, lab in (figures or {}).items()}
         self.series = None
@@ -130,7 +133,8 @@ def load_runs(study_dir):
         for name in rec.get("order", []):
             d = rec.get("definition", {}).get(name, {})
             runs.append(ReportRun(name, study_dir / name, d.get("label", name),
-                                  d.get("figures", {}), rec.get("runs", {}).get(name)))
+                                  d.get("figures", {}), rec.get("runs", {}).get(name),
+                                  d.get("config", "")))
         return rec, runs
     runs = [ReportRun(d.name, d) for d in sorted(study_dir.iterdir())
             if d.is_dir() and (d / "series.csv").exists()]

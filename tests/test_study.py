@@ -184,8 +184,14 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
     assert main(["run", str(BASE), "-o", str(out / "a"), "--no-plot", "--set", "case.n=8",
                  "--set", "run.t_end=0.2", "--set", "run.snapshot_times=[0.02]",
                  "--set", "run.max_steps=2", "--set", "run.progress_interval=100.0"]) == 0
-    plan = StudyRunner(st, out).plan()
+    runner = StudyRunner(st, out)
+    plan = runner.plan()
     assert [(r.name, a) for r, a, _ in plan] == [("a", "resume")]
+    from sphles.study import checkpoint_time
+    t_ck = checkpoint_time(out / "a")
+    assert 0 < t_ck < 0.2 and runner._fraction(plan[0][0], "resume") == pytest.approx(t_ck / 0.2)
+    # a run restarted without checkpoint starts from nothing, whatever series is left
+    assert runner._fraction(plan[0][0], "run") == 0.0
     assert main(["study", str(p), "-o", str(out), "--no-report"]) == 0
     from sphles.io.series import read_series
     s = read_series(out / "a" / "series.csv")

@@ -352,7 +352,7 @@ class StudyRunner:
             w(f"  {r.name:28s} {a:12s} {detail}\n")
         self.stream.flush()
         cost = {r.name: run_cost(r.config) for r in self.study.runs}
-        frac0 = {r.name: self._fraction(r) for r, _ in todo}
+        frac0 = {r.name: self._fraction(r, a) for r, a in todo}
         total = sum(cost[r.name] * (1 - frac0[r.name]) for r, _ in todo)
         threads = max(1, _cores() // self.jobs)
         env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
@@ -435,12 +435,15 @@ class StudyRunner:
           + (f"; failed: {', '.join(failed)}" if failed else "") + "\n")
         return 3 if failed or any(a == "skip-failed" for _, a, _ in plan) else 0
 
-    def _fraction(self, r):
-        """Fraction of run r already done (simulation time over t_end)."""
-        d = self.out / r.name
-        if not (d / "config.toml").exists() or self.force or r.name in self.redo:
-            return 0.0
-        return min(1.0, series_time(d) / r.config.run.t_end)
+    def _fraction(self, r, action):
+        """Fraction of run r already done when it starts: its checkpoint's time over t_end
+        for a resume, none for a (re)start, even where a series of an earlier attempt
+        without checkpoint is left in the directory, all of it for an analysis."""
+        if action == "analyze":
+            return 1.0
+        if action == "resume":
+            return min(1.0, (checkpoint_time(self.out / r.name) or 0.0) / r.config.run.t_end)
+        return 0.0
 
     def _progress_line(self, todo, cost, frac0, total, wall, active):
         done = 0.0

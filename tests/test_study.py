@@ -176,6 +176,25 @@ def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys):
     assert "matches no run" in capsys.readouterr().err
 
 
+def test_report_draws_fig7_per_method_and_resolution(tmp_path):
+    runs = "".join(
+        f'[[run]]\nname = "{name}"\nset = {sets}\nfigures = {{"7a" = "{lab}"}}\n\n'
+        for name, sets, lab in (
+            ("w", "[]", "Delta = 0"),
+            ("w_f1", '[\'sfs.model="sigma"\', "sfs.filter_width=1"]', "Delta = D_K"),
+            ("d", '[\'scheme.method="delta_plus_sph"\']', "Delta = 0"),
+            ("d_f1", '[\'scheme.method="delta_plus_sph"\', \'sfs.model="sigma"\', '
+                     '"sfs.filter_width=1"]', "Delta = D_K")))
+    out = tmp_path / "out"
+    assert main(["study", str(_study(tmp_path, runs)), "-o", str(out)]) == 0
+    text = (out / "report" / "index.html").read_text()
+    imgs = set(re.findall(r'<img src="([^"]+)"', text))
+    assert {"fig7a_energy_wcmfm_8.png", "fig7a_energy_delta_plus_sph_8.png",
+            "fig7c_spectra_wcmfm_8.png", "fig7c_spectra_delta_plus_sph_8.png"} <= imgs
+    assert "(&delta;+-SPH + SIGMA, 8³)" in text and "(WCMFM + SIGMA, 8³)" in text
+    assert text.count("Figure 7:") == 1
+
+
 def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
     p = _study(tmp_path, '[[run]]\nname = "a"\nset = ["run.t_end=0.2"]\n')
     out = tmp_path / "out"

@@ -91,6 +91,10 @@ class ReportRun:
         return float(self.series["t"][-1]) if self.series is not None else 0.0
 
     @property
+    def method(self):
+        return self.get("scheme", "method", "wcmfm")
+
+    @property
     def sfs(self):
         return self.get("sfs", "model", "none") != "none" and float(
             self.get("sfs", "filter_width", 0.0)) > 0
@@ -108,6 +112,10 @@ class ReportRun:
         if self.series is None:
             return "not started"
         return f"incomplete (t = {self.t_reached:.3g})"
+
+
+# (plain text for figure titles, HTML) of each scheme.method
+METHOD_NAMES = {"wcmfm": ("WCMFM", "WCMFM"), "delta_plus_sph": ("delta+-SPH", "&delta;+-SPH")}
 
 
 def _format_label(label, config):
@@ -420,7 +428,7 @@ def write_report(study_dir, outdir=None):
     t5 = _tagged(runs, "5")
     if t5:
         page.h2("Figure 5: kinetic energy, dissipation and spectra")
-        methods = {r.config.get("scheme", {}).get("method", "wcmfm") for r, _ in t5}
+        methods = {r.method for r, _ in t5}
         title = ("WCMFM and WCMFM + SIGMA" if methods == {"wcmfm"}
                  else "WCMFM and delta+-SPH, without and with SIGMA")
         page.figure(plot_energy_panels([r for r, _ in t5], outdir / "fig5_energy.png",
@@ -446,27 +454,37 @@ def write_report(study_dir, outdir=None):
                       "&tau;<sub>imp</sub>/&rho;vv = R/(1-R), so R = 0.25 is a third. The "
                       "circle is one kernel support.")
 
-    # fig. 7
-    for fig, plain, title in (("7a", "filter width Delta (WCMFM + SIGMA)",
-                               "the filter width &Delta; (WCMFM + SIGMA)"),
-                              ("7b", "neighbour number N_ngb (WCMFM)",
-                               "the neighbour number N<sub>ngb</sub> (WCMFM)")):
-        tg = _tagged(runs, fig)
-        if not tg:
-            continue
-        if fig == "7a":
-            page.h2("Figure 7: filter width and neighbour number")
-        c = "c" if fig == "7a" else "d"
-        page.figure(plot_energy_panels([r for r, _ in tg], outdir / f"fig{fig}_energy.png",
-                                       plain, [lab for _, lab in tg]),
-                    f"Fig. {fig}: influence of {title}: e<sub>v</sub> and "
-                    "&epsilon;<sub>t</sub>.")
-        p = plot_spectra_at([r for r, _ in tg], [lab for _, lab in tg],
-                            outdir / f"fig7{c}_spectra.png", SPECTRUM_TIME,
-                            f"spectra at t = {SPECTRUM_TIME:g} s")
-        if not page.figure(p, f"Fig. 7{c}: spectra at t = 14 s for {title}; dotted: "
-                           "k<sub>kern</sub>."):
-            page.missing(f"fig. 7{c} spectra")
+    # fig. 7: one pair of panels per method and resolution among the tagged runs
+    first7 = True
+    for fig, plain, title in (("7a", "filter width Delta ({method} + SIGMA{n})",
+                               "the filter width &Delta; ({method} + SIGMA{n})"),
+                              ("7b", "neighbour number N_ngb ({method}{n})",
+                               "the neighbour number N<sub>ngb</sub> ({method}{n})")):
+        groups = {}
+        for r, lab in _tagged(runs, fig):
+            groups.setdefault((r.method, int(r.get("case", "n", 0))), []).append((r, lab))
+        several = len(groups) > 1
+        for (method, n), tg in groups.items():
+            if first7:
+                page.h2("Figure 7: filter width and neighbour number")
+                first7 = False
+            c = "c" if fig == "7a" else "d"
+            tag = f"_{method}_{n}" if several else ""
+            res = f", {n}^3" if several else ""
+            name_plain, name_html = METHOD_NAMES.get(method, (method, method))
+            plain_g = plain.format(method=name_plain, n=res)
+            title_g = title.format(method=name_html, n=res.replace("^3", "³"))
+            page.figure(plot_energy_panels([r for r, _ in tg],
+                                           outdir / f"fig{fig}_energy{tag}.png",
+                                           plain_g, [lab for _, lab in tg]),
+                        f"Fig. {fig}: influence of {title_g}: e<sub>v</sub> and "
+                        "&epsilon;<sub>t</sub>.")
+            p = plot_spectra_at([r for r, _ in tg], [lab for _, lab in tg],
+                                outdir / f"fig7{c}_spectra{tag}.png", SPECTRUM_TIME,
+                                f"spectra at t = {SPECTRUM_TIME:g} s")
+            if not page.figure(p, f"Fig. 7{c}: spectra at t = 14 s for {title_g}; dotted: "
+                               "k<sub>kern</sub>."):
+                page.missing(f"fig. 7{c} spectra ({title_g})")
 
     # fig. 8
     groups = [_tagged(runs, f) for f in ("8a", "8b", "8c")]

@@ -14,9 +14,11 @@ Per run (``sphles analyze`` output in RUN_DIR/analysis/analysis.h5 and series.cs
   rho) (paper eq. 4.5-4.6: tau_imp = -sum_j m_j W_ij dv_ij dv_ij^T, i.e. rho times the
   kernel-scale velocity covariance), mass-weighted mean and 95th percentile, and the
   R-index (eq. 4.7): mean, 5th, 50th and 95th percentiles.
-- ``--pairs``: for runs named X and X_sigma (a study's naming), what sigma withdraws per
-  band, E_X - E_X_sigma, at each time ("–" for a band without energy: at 24^3, k_kern =
-  3.8 and the resolved band k <= 1.9 holds only the shell k = 1, empty for the TGV).
+- ``--pairs``: what the SFS model withdraws per band, E_X - E_Y, at each time, for every
+  run Y with an SFS model and the run X whose configuration differs from Y's only in the
+  [sfs] section (the same run without the model; "–" for a band without energy: at 24^3,
+  k_kern = 3.8 and the resolved band k <= 1.9 holds only the shell k = 1, empty for the
+  TGV).
 """
 from __future__ import annotations
 
@@ -95,16 +97,30 @@ def reference(run):
     return "DNS Re 5000", np.asarray(d["t"]), np.asarray(d["e_v"])
 
 
+def sfs_and_rest(run):
+    """(filter width f of the run's SFS model, 0 without one; its configuration without
+    the [sfs] section and the keys that do not make it another run) of a run directory."""
+    import tomllib
+    from sphles.study import IGNORED_KEYS
+    cfg = tomllib.loads((Path(run) / "config.toml").read_text())
+    sfs = cfg.pop("sfs", {})
+    f = float(sfs.get("filter_width", 0.0)) if sfs.get("model", "none") != "none" else 0.0
+    rest = {sec: {k: v for k, v in vals.items() if (sec, k) not in IGNORED_KEYS}
+            for sec, vals in cfg.items()}
+    return f, json.dumps(rest, sort_keys=True)
+
+
 def run_rows(runs, times):
     rows = []
     for run in runs:
         t, e = series(run)
         tr, r = smoothed_rate(t, e)
         i = int(np.argmax(r)) if len(r) else 0
+        f, rest = sfs_and_rest(run)
         row = dict(run=Path(run).name, e_v={w: float(np.interp(w, t, e)) for w in times
                                             if w <= t[-1] + 1e-9},
                    peak=(float(tr[i]), float(r[i])) if len(r) else (math.nan, math.nan),
-                   snaps={})
+                   snaps={}, f=f, rest=rest)
         for when, s in snapshots(run).items():
             if any(abs(when - w) < 1e-6 for w in times):
                 row["snaps"][when] = dict(bands=band_energies(s["k"], s["E"], s["k_kern"]),
@@ -147,22 +163,23 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
                       f"{b['noise']:.3e} | {s['pec'][0]:.4f} / {s['pec'][1]:.4f} | "
                       + " / ".join(f"{q:.3f}" for q in s["R"]) + " |\n")
         if pairs:
-            by = {r["run"]: r for r in have}
+            base = {r["rest"]: r for r in have if r["f"] == 0}
             lines = []
-            for name, r in by.items():
-                sig = by.get(name + "_sigma")
-                if sig is None:
+            for sig in have:
+                r = base.get(sig["rest"]) if sig["f"] > 0 else None
+                if r is None:
                     continue
                 a = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)["bands"]
                 b = next(v for k, v in sig["snaps"].items() if abs(w - k) < 1e-6)["bands"]
                 total = sum(a.values())
-                lines.append(f"| {name} | " + " | ".join(
+                lines.append(f"| {r['run']} | {sig['run']} | {sig['f']:g} | " + " | ".join(
                     "–" if abs(a[n]) < 1e-6 * total else
                     f"{a[n] - b[n]:+.3e} ({100 * (a[n] - b[n]) / a[n]:+.0f} %)"
                     for n, _, _ in BANDS) + " |\n")
             if lines:
-                out.write(f"\nt = {w:g}: what sigma (f = 1) withdraws per band, E - E_sigma "
-                          "(share of E)\n\n| run | resolved | deficit | noise |\n|---|---|---|---|\n")
+                out.write(f"\nt = {w:g}: what the SFS model withdraws per band, E - E_SFS "
+                          "(share of E)\n\n| run | with SFS | f | resolved | deficit | noise |\n"
+                          "|---|---|---|---|---|---|\n")
                 out.writelines(lines)
 
 

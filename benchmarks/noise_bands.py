@@ -9,11 +9,8 @@ Per run (``sphles analyze`` output in RUN_DIR/analysis/analysis.h5 and series.cs
   benchmarks/compare_dns.py), next to the DNS (Re = 5000 series of Incompact3d, the paper's
   fig. 4 reference) or, for Re = 100 runs, the spectral reference of validation/;
 - at each time with a snapshot: the energy of fixed spectral bands in units of k_kern =
-  2 pi / D_K (the noise range k > k_kern; the deficit range k_kern/2 < k <= k_kern below
-  it; the resolved range k <= k_kern/2), the peculiar velocity u_pec = sqrt(|tau_imp|_F /
-  rho) (paper eq. 4.5-4.6: tau_imp = -sum_j m_j W_ij dv_ij dv_ij^T, i.e. rho times the
-  kernel-scale velocity covariance), mass-weighted mean and 95th percentile, and the
-  R-index (eq. 4.7): mean, 5th, 50th and 95th percentiles.
+  2 pi / D_K (resolved, deficit, noise), the peculiar velocity u_pec and the R-index
+  (``sphles.diagnostics.bands``, which ``sphles report`` uses too).
 - ``--pairs``: what the SFS model withdraws per band, E_X - E_Y, at each time, for every
   run Y with an SFS model and the run X whose configuration differs from Y's only in the
   [sfs] section (the same run without the model; "–" for a band without energy: at 24^3,
@@ -28,11 +25,9 @@ import math
 import sys
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-#: band edges in units of k_kern: resolved, deficit, noise
-BANDS = (("resolved", 0.0, 0.5), ("deficit", 0.5, 1.0), ("noise", 1.0, math.inf))
+from sphles.diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn
 
 
 def series(run):
@@ -49,40 +44,6 @@ def smoothed_rate(t, e, window=0.5):
     return t[ok], r[ok]
 
 
-def snapshots(run):
-    """{time: (k, E, k_kern, tau_norm, R, rho)} from analysis.h5 and the snapshots."""
-    from sphles.io.snapshots import read_snapshot
-    out = {}
-    path = Path(run) / "analysis" / "analysis.h5"
-    if not path.exists():
-        return out
-    with h5py.File(path, "r") as f:
-        for name in sorted(f):
-            g = f[name]
-            t = float(g.attrs["Time"])
-            snap = read_snapshot(Path(run) / f"{name}.h5")
-            order = np.argsort(snap["ParticleIDs"])      # analysis.h5 is in id order
-            rho = np.asarray(snap["Density"])[order] if "Density" in snap else None
-            m = np.asarray(snap["Masses"])[order]
-            out[round(t, 3)] = dict(k=np.asarray(g["spectrum/k"]), E=np.asarray(g["spectrum/E"]),
-                                    k_kern=float(g.attrs["k_kern"]),
-                                    tau=np.asarray(g["ImplicitSFSNorm"]),
-                                    R=np.asarray(g["RIndex"]), rho=rho, m=m)
-    return out
-
-
-def band_energies(k, E, k_kern):
-    return {name: float(np.sum(E[(k > lo * k_kern) & (k <= hi * k_kern)]))
-            for name, lo, hi in BANDS}
-
-
-def peculiar(s):
-    rho = s["rho"] if s["rho"] is not None else np.ones_like(s["tau"])
-    u = np.sqrt(np.maximum(s["tau"], 0.0) / rho)
-    w = s["m"] / np.sum(s["m"])
-    return float(np.sum(w * u)), float(np.percentile(u, 95))
-
-
 def reference(run):
     """(label, t, e_v) of the reference for a run's Reynolds number."""
     from sphles.config import load_config
@@ -97,37 +58,17 @@ def reference(run):
     return "DNS Re 5000", np.asarray(d["t"]), np.asarray(d["e_v"])
 
 
-def sfs_and_rest(run):
-    """(filter width f of the run's SFS model, 0 without one; its configuration without
-    the [sfs] section and the keys that do not make it another run) of a run directory."""
-    import tomllib
-    from sphles.study import IGNORED_KEYS
-    cfg = tomllib.loads((Path(run) / "config.toml").read_text())
-    sfs = cfg.pop("sfs", {})
-    f = float(sfs.get("filter_width", 0.0)) if sfs.get("model", "none") != "none" else 0.0
-    rest = {sec: {k: v for k, v in vals.items() if (sec, k) not in IGNORED_KEYS}
-            for sec, vals in cfg.items()}
-    return f, json.dumps(rest, sort_keys=True)
-
-
 def run_rows(runs, times):
     rows = []
     for run in runs:
         t, e = series(run)
         tr, r = smoothed_rate(t, e)
         i = int(np.argmax(r)) if len(r) else 0
-        f, rest = sfs_and_rest(run)
         row = dict(run=Path(run).name, e_v={w: float(np.interp(w, t, e)) for w in times
                                             if w <= t[-1] + 1e-9},
                    peak=(float(tr[i]), float(r[i])) if len(r) else (math.nan, math.nan),
-                   snaps={}, f=f, rest=rest)
-        for when, s in snapshots(run).items():
-            if any(abs(when - w) < 1e-6 for w in times):
-                row["snaps"][when] = dict(bands=band_energies(s["k"], s["E"], s["k_kern"]),
-                                          pec=peculiar(s),
-                                          R=(float(np.mean(s["R"])),
-                                             *[float(np.percentile(s["R"], q))
-                                               for q in (5, 50, 95)]))
+                   snaps={round(w, 3): v for w, v in run_bands(run, times).items()},
+                   config=(Path(run) / "config.toml").read_text())
         rows.append(row)
     return rows
 
@@ -163,18 +104,14 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
                       f"{b['noise']:.3e} | {s['pec'][0]:.4f} / {s['pec'][1]:.4f} | "
                       + " / ".join(f"{q:.3f}" for q in s["R"]) + " |\n")
         if pairs:
-            base = {r["rest"]: r for r in have if r["f"] == 0}
+            by = {r["run"]: r for r in have}
             lines = []
-            for sig in have:
-                r = base.get(sig["rest"]) if sig["f"] > 0 else None
-                if r is None:
-                    continue
-                a = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)["bands"]
-                b = next(v for k, v in sig["snaps"].items() if abs(w - k) < 1e-6)["bands"]
-                total = sum(a.values())
-                lines.append(f"| {r['run']} | {sig['run']} | {sig['f']:g} | " + " | ".join(
-                    "–" if abs(a[n]) < 1e-6 * total else
-                    f"{a[n] - b[n]:+.3e} ({100 * (a[n] - b[n]) / a[n]:+.0f} %)"
+            for base, sfs, f in sfs_pairs({r["run"]: r["config"] for r in have}):
+                a = next(v for k, v in by[base]["snaps"].items() if abs(w - k) < 1e-6)
+                b = next(v for k, v in by[sfs]["snaps"].items() if abs(w - k) < 1e-6)
+                d = withdrawn(a["bands"], b["bands"])
+                lines.append(f"| {base} | {sfs} | {f:g} | " + " | ".join(
+                    "–" if d[n][1] is None else f"{d[n][0]:+.3e} ({100 * d[n][1]:+.0f} %)"
                     for n, _, _ in BANDS) + " |\n")
             if lines:
                 out.write(f"\nt = {w:g}: what the SFS model withdraws per band, E - E_SFS "

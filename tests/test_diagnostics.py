@@ -333,3 +333,39 @@ def test_xdmf_references_existing_datasets(tmp_path):
             assert item.get("Dimensions") == " ".join(map(str, shape))
     times = [float(t.get("Value")) for t in ET.parse(series).getroot().iter("Time")]
     assert times == [0.0, 1.0]
+
+
+def test_bands_split_a_spectrum_at_fixed_multiples_of_k_kern():
+    from sphles.diagnostics.bands import band_energies, withdrawn
+    k = np.arange(1, 21, dtype=float)
+    E = 1.0 / k ** 2
+    b = band_energies(k, E, k_kern=8.0)              # resolved k <= 4, deficit 4 < k <= 8
+    assert b["resolved"] == pytest.approx(sum(1 / q ** 2 for q in range(1, 5)))
+    assert b["deficit"] == pytest.approx(sum(1 / q ** 2 for q in range(5, 9)))
+    assert b["noise"] == pytest.approx(sum(1 / q ** 2 for q in range(9, 21)))
+    assert sum(b.values()) == pytest.approx(E.sum())
+    # the model's withdrawal per band; an empty band has no share
+    a = {"resolved": 0.0, "deficit": 2.0, "noise": 1.0}
+    d = withdrawn(a, {"resolved": 0.0, "deficit": 0.5, "noise": 0.25})
+    assert d["deficit"] == (1.5, 0.75) and d["noise"] == (0.75, 0.75)
+    assert d["resolved"][1] is None
+
+
+def test_peculiar_velocity_is_mass_weighted():
+    from sphles.diagnostics.bands import peculiar_velocity
+    tau = np.array([4.0, 1.0]) * 2.0                  # |tau_imp| = rho u_pec^2, rho = 2
+    mean, p95 = peculiar_velocity(tau, np.array([2.0, 2.0]), np.array([3.0, 1.0]))
+    assert mean == pytest.approx((3 * 2.0 + 1 * 1.0) / 4)
+    assert p95 == pytest.approx(np.percentile([2.0, 1.0], 95))
+
+
+def test_sfs_pairs_match_runs_that_differ_only_in_the_model():
+    from sphles.diagnostics.bands import sfs_pairs
+
+    def cfg(n, model="none", f=0.0, out="a"):
+        return (f'[case]\nn = {n}\n[sfs]\nmodel = "{model}"\nfilter_width = {f}\n'
+                f'[run]\noutput_dir = "{out}"\n')
+    pairs = sfs_pairs({"w": cfg(32), "w_f1": cfg(32, "sigma", 1.0, "b"),
+                       "w_f05": cfg(32, "sigma", 0.5, "c"), "w48": cfg(48, out="d"),
+                       "w48_f1": cfg(48, "sigma", 1.0, "e"), "lone": cfg(24, "sigma", 1.0)})
+    assert pairs == [("w", "w_f1", 1.0), ("w", "w_f05", 0.5), ("w48", "w48_f1", 1.0)]

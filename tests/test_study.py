@@ -97,6 +97,12 @@ def test_study_runs_skips_resumes_and_reports(tmp_path, capsys):
     from sphles.report import load_runs
     runs = {r.name: r for r in load_runs(out)[1]}
     assert runs["sigma"].figures["5"] == "WCMFM + SIGMA 8³" and runs["sigma"].sfs
+    # the band tables (at the study's snapshot time; the report's are t = 9 and 14)
+    from sphles.report import band_tables
+    (t, (head, rows), (phead, prows)), = band_tables(list(runs.values()), times=(0.02,))
+    assert t == 0.02 and [r[0] for r in rows] == ["WCMFM 8³", "SIGMA"]
+    assert len(prows) == 1 and prows[0][:3] == ["SIGMA", "WCMFM 8³", "1"]
+    assert band_tables(list(runs.values())) == []          # no snapshot at t = 9 or 14
     assert text.count("complete") >= 2 and "Machine:" in text
 
     # a second call does nothing: both runs are done

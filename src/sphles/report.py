@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from .analysis_plots import plot_run_slices, plot_spectra, spectrum_curve  # noqa: E402
 from .diagnostics.analyze import read_analysis  # noqa: E402
+from .diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn  # noqa: E402
 from .io.series import read_series  # noqa: E402
 from .plots import smooth_dissipation  # noqa: E402
 from .reference import dns_series  # noqa: E402
@@ -47,6 +48,9 @@ from .study import STUDY_FILE, checkpoint_time  # noqa: E402
 DNS_RE = 5000
 TABLE_TIMES = (5.0, 9.0, 14.0)
 SPECTRUM_TIME = 14.0
+#: times of the band tables (the paper's spectra are at t = 14; t = 9 is near the DNS's
+#: dissipation peak); the snapshots must have been analysed
+BAND_TIMES = (9.0, 14.0)
 TRACER_TIMES = (6.0, 12.0)
 DPI = 110
 
@@ -268,6 +272,36 @@ def energy_table(runs):
                                            f" ({(v / ref - 1) * 100:+.0f} %)"))
         rows.append(cells)
     return head, rows
+
+
+def band_tables(runs, times=BAND_TIMES):
+    """[(t, (head, rows) of the band energies, u_pec and R of each analysed run, (head, rows)
+    of what each SFS model withdraws per band or None)] at those of ``times`` that some run
+    has an analysed snapshot at (``diagnostics/bands.py``)."""
+    data = {r.name: run_bands(r.dir, times) for r in runs if r.analysis}
+    out = []
+    for t in times:
+        have = [(r, next(v for w, v in data[r.name].items() if abs(w - t) < 1e-6))
+                for r in runs if r.name in data
+                and any(abs(w - t) < 1e-6 for w in data[r.name])]
+        if not have:
+            continue
+        head = ["run", "k_kern", "resolved", "deficit", "noise", "u_pec mean / 95th pct",
+                "R mean / 5th / 50th / 95th pct"]
+        rows = [[r.label, f"{b['k_kern']:.2f}"] + [f"{b['bands'][n]:.3e}" for n, _, _ in BANDS]
+                + [f"{b['pec'][0]:.4f} / {b['pec'][1]:.4f}",
+                   " / ".join(f"{q:.3f}" for q in b["R"])] for r, b in have]
+        by = {r.name: (r, b) for r, b in have}
+        prow = []
+        for base, sfs, f in sfs_pairs({r.name: r.config for r, _ in have}):
+            d = withdrawn(by[base][1]["bands"], by[sfs][1]["bands"])
+            prow.append([by[sfs][0].label, by[base][0].label, f"{f:g}"] + [
+                "–" if d[n][1] is None else f"{d[n][0]:+.3e} ({100 * d[n][1]:+.0f} %)"
+                for n, _, _ in BANDS])
+        ptab = (["run with SFS", "run without", "f", "resolved", "deficit", "noise"], prow) \
+            if prow else None
+        out.append((t, (head, rows), ptab))
+    return out
 
 
 def density_table(runs, times=(2.0, 5.0, 9.0, 14.0, 20.0)):
@@ -521,6 +555,24 @@ def write_report(study_dir, outdir=None):
     page.p(f"In brackets: the difference to the DNS at Re = {DNS_RE}. A dash: the run has not "
            "reached that time.")
     page.table(*energy_table(runs))
+    bands = band_tables(runs)
+    if bands:
+        page.h2("Spectral bands: resolved, deficit and noise ranges (the paper's fig. 1)")
+        page.p("Energy of the spectrum E(k) in fixed bands in units of the kernel wavenumber "
+               "k<sub>kern</sub> = 2&pi;/D<sub>K</sub>: resolved k &le; k<sub>kern</sub>/2, "
+               "deficit k<sub>kern</sub>/2 &lt; k &le; k<sub>kern</sub>, noise k &gt; "
+               "k<sub>kern</sub>; the peculiar velocity u<sub>pec</sub> = "
+               "(|&tau;<sub>imp</sub>|/&rho;)<sup>1/2</sup> (eqs. 4.5&ndash;4.6, mass-weighted "
+               "mean and 95th percentile) and the R-index (eq. 4.7). An optimal SFS model "
+               "would take energy from the noise in favour of the deficit range; the paper "
+               "finds the eddy-viscosity model barely reducing the noise and exacerbating "
+               "the deficit. Second table: what each SFS run withdraws per band from the run "
+               "that differs from it only in its SFS model (share of that run's band).")
+        for t, tab, ptab in bands:
+            page.p(f"<b>t = {t:g} s</b>")
+            page.table(*tab)
+            if ptab:
+                page.table(*ptab)
     page.h2("Runs, wall times and the machine")
     page.table(*runs_table(runs))
     m = rec.get("machine", {})

@@ -297,18 +297,24 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
     return results
 
 
+def analysis_groups(run_dir):
+    """(snapshot stem, its group) of ``RUN_DIR/analysis/analysis.h5`` in name order, the file
+    open while iterating; nothing when the run has no analysis."""
+    path = Path(run_dir) / "analysis" / ANALYSIS_FILE
+    if not path.exists():
+        return
+    with h5py.File(path, "r") as h:
+        for name in sorted(h):
+            yield name, h[name]
+
+
 def read_analysis(run_dir):
     """{snapshot stem: {'attrs': {...}, 'spectrum': (k, E), 'slices': {name: image}}} of
     ``RUN_DIR/analysis/analysis.h5`` (per-particle datasets are not loaded)."""
-    path = Path(run_dir) / "analysis" / ANALYSIS_FILE
     out = {}
-    if not path.exists():
-        return out
-    with h5py.File(path, "r") as h:
-        for name in sorted(h):
-            g = h[name]
-            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
-            sl = {k: g["slices"][k][()] for k in g["slices"]} if "slices" in g else {}
-            spec = (g["spectrum/k"][()], g["spectrum/E"][()]) if "spectrum" in g else None
-            out[name] = {"attrs": attrs, "spectrum": spec, "slices": sl}
+    for name, g in analysis_groups(run_dir):
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
+        sl = {k: g["slices"][k][()] for k in g["slices"]} if "slices" in g else {}
+        spec = (g["spectrum/k"][()], g["spectrum/E"][()]) if "spectrum" in g else None
+        out[name] = {"attrs": attrs, "spectrum": spec, "slices": sl}
     return out

@@ -25,12 +25,11 @@ import math
 import tomllib
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from ..io.snapshots import read_snapshot
 from ..study import IGNORED_KEYS
-from .analyze import ANALYSIS_FILE
+from .analyze import analysis_groups
 
 #: (name, lower, upper edge in units of k_kern); a shell k is in a band if lower < k <= upper
 BANDS = (("resolved", 0.0, 0.5), ("deficit", 0.5, 1.0), ("noise", 1.0, math.inf))
@@ -55,29 +54,23 @@ def run_bands(run_dir, times=None, tol=1e-6):
     of the analysed snapshots of ``run_dir`` (``sphles analyze``), those at ``times`` only
     when given.  Empty when the run has no analysis."""
     run_dir = Path(run_dir)
-    path = run_dir / "analysis" / ANALYSIS_FILE
     out = {}
-    if not path.exists():
-        return out
-    with h5py.File(path, "r") as f:
-        for name in sorted(f):
-            g = f[name]
-            t = float(g.attrs["Time"])
-            if times is not None and not any(abs(t - w) < tol for w in times):
-                continue
-            if "spectrum" not in g or not (run_dir / f"{name}.h5").exists():
-                continue
-            snap = read_snapshot(run_dir / f"{name}.h5")
-            order = np.argsort(snap["ParticleIDs"])      # analysis.h5 is in id order
-            m = np.asarray(snap["Masses"])[order]
-            rho = np.asarray(snap["Density"])[order] if "Density" in snap else np.ones_like(m)
-            R = np.asarray(g["RIndex"])
-            k_kern = float(g.attrs["k_kern"])
-            out[t] = {"bands": band_energies(g["spectrum/k"][()], g["spectrum/E"][()], k_kern),
-                      "pec": peculiar_velocity(g["ImplicitSFSNorm"][()], rho, m),
-                      "R": (float(np.mean(R)),
-                            *(float(np.percentile(R, q)) for q in (5, 50, 95))),
-                      "k_kern": k_kern}
+    for name, g in analysis_groups(run_dir):
+        t = float(g.attrs["Time"])
+        if times is not None and not any(abs(t - w) < tol for w in times):
+            continue
+        if "spectrum" not in g or not (run_dir / f"{name}.h5").exists():
+            continue
+        snap = read_snapshot(run_dir / f"{name}.h5")
+        order = np.argsort(snap["ParticleIDs"])      # analysis.h5 is in id order
+        m = np.asarray(snap["Masses"])[order]
+        rho = np.asarray(snap["Density"])[order] if "Density" in snap else np.ones_like(m)
+        R = np.asarray(g["RIndex"])
+        k_kern = float(g.attrs["k_kern"])
+        out[t] = {"bands": band_energies(g["spectrum/k"][()], g["spectrum/E"][()], k_kern),
+                  "pec": peculiar_velocity(g["ImplicitSFSNorm"][()], rho, m),
+                  "R": (float(np.mean(R)), *(float(np.percentile(R, q)) for q in (5, 50, 95))),
+                  "k_kern": k_kern}
     return out
 
 

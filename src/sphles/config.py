@@ -87,7 +87,8 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "amplitude": Option(float, 1e-3, "relative density amplitude of the sound wave",
                             lo=0.0, hi=0.5),
         "jitter": Option(float, 0.0, "random displacement of lattice positions, in units of "
-                         "the lattice spacing (uniform in [-jitter/2, jitter/2] per axis)",
+                         "the lattice spacing (uniform in [-jitter/2, jitter/2] per axis); the "
+                         "particles keep the velocity and density of their lattice sites",
                          lo=0.0, hi=1.0),
         "seed": Option(int, 1, "random seed for jitter and random fields", lo=0),
         "file": Option(str, "", "HDF5 snapshot in the GIZMO/GADGET layout to start from "

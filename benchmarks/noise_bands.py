@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sphles.diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn
+from sphles.diagnostics.bands import run_bands, sfs_pairs, withdrawn_cells
 
 
 def series(run):
@@ -67,7 +67,7 @@ def run_rows(runs, times):
         row = dict(run=Path(run).name, e_v={w: float(np.interp(w, t, e)) for w in times
                                             if w <= t[-1] + 1e-9},
                    peak=(float(tr[i]), float(r[i])) if len(r) else (math.nan, math.nan),
-                   snaps={round(w, 3): v for w, v in run_bands(run, times).items()},
+                   snaps=run_bands(run, times),
                    config=(Path(run) / "config.toml").read_text())
         rows.append(row)
     return rows
@@ -90,7 +90,7 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
         out.write(f"| {row['run']} | " + " | ".join(cells)
                   + f" | {row['peak'][1]:.5f} ({row['peak'][0]:.2f}) |\n")
     for w in times:
-        have = [r for r in rows if any(abs(w - k) < 1e-6 for k in r["snaps"])]
+        have = [r for r in rows if w in r["snaps"]]
         if not have:
             continue
         out.write(f"\nt = {w:g}: band energies (k in units of k_kern), peculiar velocity "
@@ -98,7 +98,7 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
                   "95th pct)\n\n| run | resolved | deficit | noise | u_pec | R |\n"
                   "|---|---|---|---|---|---|\n")
         for r in have:
-            s = next(v for k, v in r["snaps"].items() if abs(w - k) < 1e-6)
+            s = r["snaps"][w]
             b = s["bands"]
             out.write(f"| {r['run']} | {b['resolved']:.3e} | {b['deficit']:.3e} | "
                       f"{b['noise']:.3e} | {s['pec'][0]:.4f} / {s['pec'][1]:.4f} | "
@@ -107,12 +107,9 @@ def print_tables(rows, runs, times, pairs, out=sys.stdout):
             by = {r["run"]: r for r in have}
             lines = []
             for base, sfs, f in sfs_pairs({r["run"]: r["config"] for r in have}):
-                a = next(v for k, v in by[base]["snaps"].items() if abs(w - k) < 1e-6)
-                b = next(v for k, v in by[sfs]["snaps"].items() if abs(w - k) < 1e-6)
-                d = withdrawn(a["bands"], b["bands"])
-                lines.append(f"| {base} | {sfs} | {f:g} | " + " | ".join(
-                    "–" if d[n][1] is None else f"{d[n][0]:+.3e} ({100 * d[n][1]:+.0f} %)"
-                    for n, _, _ in BANDS) + " |\n")
+                cells = withdrawn_cells(by[base]["snaps"][w]["bands"],
+                                        by[sfs]["snaps"][w]["bands"])
+                lines.append(f"| {base} | {sfs} | {f:g} | " + " | ".join(cells) + " |\n")
             if lines:
                 out.write(f"\nt = {w:g}: what the SFS model withdraws per band, E - E_SFS "
                           "(share of E)\n\n| run | with SFS | f | resolved | deficit | noise |\n"

@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 
 from .analysis_plots import plot_run_slices, plot_spectra, spectrum_curve  # noqa: E402
 from .diagnostics.analyze import read_analysis  # noqa: E402
-from .diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn  # noqa: E402
+from .diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn_cells  # noqa: E402
 from .io.series import read_series  # noqa: E402
 from .plots import smooth_dissipation  # noqa: E402
 from .reference import dns_series  # noqa: E402
@@ -281,9 +281,7 @@ def band_tables(runs, times=BAND_TIMES):
     data = {r.name: run_bands(r.dir, times) for r in runs if r.analysis}
     out = []
     for t in times:
-        have = [(r, next(v for w, v in data[r.name].items() if abs(w - t) < 1e-6))
-                for r in runs if r.name in data
-                and any(abs(w - t) < 1e-6 for w in data[r.name])]
+        have = [(r, data[r.name][t]) for r in runs if t in data.get(r.name, {})]
         if not have:
             continue
         head = ["run", "k_kern", "resolved", "deficit", "noise", "u_pec mean / 95th pct",
@@ -294,10 +292,8 @@ def band_tables(runs, times=BAND_TIMES):
         by = {r.name: (r, b) for r, b in have}
         prow = []
         for base, sfs, f in sfs_pairs({r.name: r.config for r, _ in have}):
-            d = withdrawn(by[base][1]["bands"], by[sfs][1]["bands"])
-            prow.append([by[sfs][0].label, by[base][0].label, f"{f:g}"] + [
-                "–" if d[n][1] is None else f"{d[n][0]:+.3e} ({100 * d[n][1]:+.0f} %)"
-                for n, _, _ in BANDS])
+            prow.append([by[sfs][0].label, by[base][0].label, f"{f:g}"]
+                        + withdrawn_cells(by[base][1]["bands"], by[sfs][1]["bands"]))
         ptab = (["run with SFS", "run without", "f", "resolved", "deficit", "noise"], prow) \
             if prow else None
         out.append((t, (head, rows), ptab))
@@ -490,10 +486,10 @@ def write_report(study_dir, outdir=None):
 
     # fig. 7: one pair of panels per method and resolution among the tagged runs
     first7 = True
-    for fig, plain, title in (("7a", "filter width Delta ({method} + SIGMA{n})",
-                               "the filter width &Delta; ({method} + SIGMA{n})"),
-                              ("7b", "neighbour number N_ngb ({method}{n})",
-                               "the neighbour number N<sub>ngb</sub> ({method}{n})")):
+    for fig, c, plain, title in (("7a", "c", "filter width Delta ({method} + SIGMA{n})",
+                                  "the filter width &Delta; ({method} + SIGMA{n})"),
+                                 ("7b", "d", "neighbour number N_ngb ({method}{n})",
+                                  "the neighbour number N<sub>ngb</sub> ({method}{n})")):
         groups = {}
         for r, lab in _tagged(runs, fig):
             groups.setdefault((r.method, int(r.get("case", "n", 0))), []).append((r, lab))
@@ -502,7 +498,6 @@ def write_report(study_dir, outdir=None):
             if first7:
                 page.h2("Figure 7: filter width and neighbour number")
                 first7 = False
-            c = "c" if fig == "7a" else "d"
             tag = f"_{method}_{n}" if several else ""
             res = f", {n}^3" if several else ""
             name_plain, name_html = METHOD_NAMES.get(method, (method, method))

@@ -51,14 +51,17 @@ def peculiar_velocity(tau_norm, rho, m):
 
 def run_bands(run_dir, times=None, tol=1e-6):
     """{t: {'bands': {...}, 'pec': (mean, p95), 'R': (mean, p5, p50, p95), 'k_kern': ...}}
-    of the analysed snapshots of ``run_dir`` (``sphles analyze``), those at ``times`` only
-    when given.  Empty when the run has no analysis."""
+    of the analysed snapshots of ``run_dir`` (``sphles analyze``); with ``times``, only the
+    snapshots within ``tol`` of one of them, keyed by that requested time (so callers look
+    them up by it).  Empty when the run has no analysis."""
     run_dir = Path(run_dir)
     out = {}
     for name, g in analysis_groups(run_dir):
         t = float(g.attrs["Time"])
-        if times is not None and not any(abs(t - w) < tol for w in times):
-            continue
+        if times is not None:
+            t = next((w for w in times if abs(t - w) < tol), None)
+            if t is None:
+                continue
         if "spectrum" not in g or not (run_dir / f"{name}.h5").exists():
             continue
         snap = read_snapshot(run_dir / f"{name}.h5")
@@ -107,3 +110,11 @@ def withdrawn(base_bands, sfs_bands):
         a, b = base_bands[name], sfs_bands[name]
         out[name] = (a - b, None if abs(a) < 1e-6 * total else (a - b) / a)
     return out
+
+
+def withdrawn_cells(base_bands, sfs_bands):
+    """Table cells of :func:`withdrawn`, one per band: "+E (+share %)", or "–" for a band
+    without energy."""
+    d = withdrawn(base_bands, sfs_bands)
+    return ["–" if d[n][1] is None else f"{d[n][0]:+.3e} ({100 * d[n][1]:+.0f} %)"
+            for n, _, _ in BANDS]

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from sphles import Simulation
+from sphles import Simulation, load_config
 from sphles.cases import make_initial_state
 
 from conftest import galilean_differences, kinetic_energy, plane_wave_phase_speed
@@ -144,3 +144,30 @@ def test_relative_flux_pressure_removes_the_p_ref_force(cfg_factory):
     a_lo, _ = forces(6.25, "absolute")
     a_hi, _ = forces(25.0, "absolute")
     assert np.abs(a_hi - a_lo).max() > 1e-3 * scale     # the closure-error force is there
+
+
+def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_path):
+    """benchmarks/relaxed_start.py: the damped relaxation of a random arrangement (each
+    particle anywhere in its lattice cell) lowers the median face-closure error by more than
+    10x in 40 steps (measured at 8^3, N_ngb = 64: 0.12 -> ~0.006), and the snapshot it writes
+    starts a run whose density is the Taylor-Green density at the particles (the masses are
+    rho_TGV V_i: to the density solve's tolerance) with no net momentum."""
+    from pathlib import Path
+    from conftest import load_script
+    from sphles.cases import taylor_green_fields
+    from sphles.runner import make_simulation
+    root = Path(__file__).resolve().parents[1]
+    mod = load_script("benchmarks/relaxed_start.py")
+    out = tmp_path / "glass.h5"
+    history = mod.main(["--config", str(root / "examples/taylor_green_paper.toml"), "--n", "8",
+                        "--steps", "40", "--every", "20", "--damping", "0.9", "--threads", "1",
+                        "--set", "scheme.n_ngb=64", "-o", str(out)])
+    assert history[-1][1] < 0.1 * history[0][1]
+    cfg = load_config(root / "examples/taylor_green_paper.toml",
+                      ["case.name=snapshot", f"case.file={out}", "scheme.n_ngb=64",
+                       "run.progress_interval=1000"])
+    sim = make_simulation(cfg)
+    st = sim.state
+    _, rho = taylor_green_fields(cfg, st.x)
+    assert np.max(np.abs(sim.fields["rho"] / rho - 1.0)) < 1e-6
+    assert np.max(np.abs((st.m[:, None] * st.v).sum(axis=0))) < 1e-12 * np.sum(st.m)

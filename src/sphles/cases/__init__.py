@@ -58,22 +58,29 @@ def _finish(x, v, rho, cell_volume, box, offset, ids):
 def taylor_green(cfg, rows=None):
     """3-D TGV: v = V0 (sin x cos y cos z, -cos x sin y cos z, 0) on [0, 2 pi)^3,
     p = p_ref + rho_ref V0^2/16 (cos 2x + cos 2y)(cos 2z + 2), rho from the EOS."""
-    c, f = cfg.case, cfg.fluid
+    c = cfg.case
     n = c.n
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
     x0, ids = lattice((n, n, n), (dx, dx, dx), rows=rows)
-    X, Y, Z = x0[:, 0], x0[:, 1], x0[:, 2]
-    V0 = c.velocity
+    v, rho = taylor_green_fields(cfg, x0)
+    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
+    return _finish(x, v, rho, dx ** 3, (L, L, L), c.velocity_offset, ids)
+
+
+def taylor_green_fields(cfg, x):
+    """(v, rho) of the 3-D TGV of :func:`taylor_green` at the positions ``x`` (N, 3)."""
+    f = cfg.fluid
+    X, Y, Z = x[:, 0], x[:, 1], x[:, 2]
+    V0 = cfg.case.velocity
     v = np.stack([V0 * np.sin(X) * np.cos(Y) * np.cos(Z),
                   -V0 * np.cos(X) * np.sin(Y) * np.cos(Z),
                   np.zeros_like(X)], axis=1)
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 16.0
                        * (np.cos(2 * X) + np.cos(2 * Y)) * (np.cos(2 * Z) + 2.0),
                        6.0 * f.rho_ref * V0 ** 2 / 16.0)
-    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
-    return _finish(x, v, rho, dx ** 3, (L, L, L), c.velocity_offset, ids)
+    return v, rho
 
 
 def _tgv_density(cfg, dp, dp_max):

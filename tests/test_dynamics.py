@@ -147,27 +147,55 @@ def test_relative_flux_pressure_removes_the_p_ref_force(cfg_factory):
 
 
 def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_path):
-    """benchmarks/relaxed_start.py: the damped relaxation of a random arrangement (each
-    particle anywhere in its lattice cell) lowers the median face-closure error by more than
-    10x in 40 steps (measured at 8^3, N_ngb = 64: 0.12 -> ~0.006), and the snapshot it writes
-    starts a run whose density is the Taylor-Green density at the particles (the masses are
-    rho_TGV V_i: to the density solve's tolerance) with no net momentum."""
+    """case.relax_steps (sphles.cases.relaxed): the damped relaxation of a random arrangement
+    (each particle anywhere in its lattice cell) lowers the median face-closure error by more
+    than 10x in 40 steps (measured at 8^3, N_ngb = 64: 0.12 -> ~0.005); the run's start has
+    the Taylor-Green density at the particles (masses rho_TGV V_i: to the density solve's
+    tolerance) and no net momentum; benchmarks/relaxed_start.py's snapshot is the same start."""
     from pathlib import Path
     from conftest import load_script
     from sphles.cases import taylor_green_fields
+    from sphles.cases.relaxed import relax
     from sphles.runner import make_simulation
     root = Path(__file__).resolve().parents[1]
-    mod = load_script("benchmarks/relaxed_start.py")
-    out = tmp_path / "glass.h5"
-    history = mod.main(["--config", str(root / "examples/taylor_green_paper.toml"), "--n", "8",
-                        "--steps", "40", "--every", "20", "--damping", "0.9", "--threads", "1",
-                        "--set", "scheme.n_ngb=64", "-o", str(out)])
+    paper = root / "examples/taylor_green_paper.toml"
+    sets = ["case.n=8", "scheme.n_ngb=64", "case.jitter=1.0", "run.threads=1",
+            "run.progress_interval=1000"]
+    cfg = load_config(paper, sets + ["case.relax_steps=40", "case.relax_damping=0.9"])
+    _, history = relax(cfg, 40, 0.9, every=20)
     assert history[-1][1] < 0.1 * history[0][1]
-    cfg = load_config(root / "examples/taylor_green_paper.toml",
-                      ["case.name=snapshot", f"case.file={out}", "scheme.n_ngb=64",
-                       "run.progress_interval=1000"])
-    sim = make_simulation(cfg)
+    sim = Simulation(cfg)
     st = sim.state
     _, rho = taylor_green_fields(cfg, st.x)
     assert np.max(np.abs(sim.fields["rho"] / rho - 1.0)) < 1e-6
     assert np.max(np.abs((st.m[:, None] * st.v).sum(axis=0))) < 1e-12 * np.sum(st.m)
+
+    out = tmp_path / "relaxed.h5"
+    load_script("benchmarks/relaxed_start.py").main(
+        ["--config", str(paper), "--n", "8", "--steps", "40", "--every", "20", "--damping",
+         "0.9", "--threads", "1", "--set", "scheme.n_ngb=64", "-o", str(out)])
+    snap = make_simulation(load_config(paper, sets + ["case.name=snapshot",
+                                                      f"case.file={out}"])).state
+    i, j = np.argsort(st.ids), np.argsort(snap.ids)
+    for a, b in ((st.x, snap.x), (st.v, snap.v), (st.m, snap.m)):
+        assert np.max(np.abs(a[i] - b[j])) < 1e-12
+
+
+@pytest.mark.parametrize("extra, says", [
+    (["case.jitter=0.0"], "case.jitter > 0"),
+    (["case.jitter=1.0", "case.name=sound_wave"], "only the taylor_green case"),
+    (["case.jitter=1.0", "scheme.method=delta_plus_sph"], "wcmfm's"),
+])
+def test_relaxed_start_refuses_what_it_cannot_do(extra, says):
+    from sphles.config import ConfigError
+    with pytest.raises(ConfigError, match=says):
+        load_config(None, ["case.relax_steps=10", *extra])
+
+
+def test_relaxed_start_names_the_snapshot_route_under_mpi():
+    """An MPI rank builds only its rows; the relaxation needs the whole state in one process."""
+    from sphles.cases.relaxed import relaxed_taylor_green
+    from sphles.config import ConfigError
+    cfg = load_config(None, ["case.relax_steps=10", "case.jitter=1.0"])
+    with pytest.raises(ConfigError, match="relaxed_start.py"):
+        relaxed_taylor_green(cfg, rows=(0, 8))

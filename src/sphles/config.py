@@ -91,6 +91,18 @@ SCHEMA: dict[str, dict[str, Option]] = {
                          "particles keep the velocity and density of their lattice sites",
                          lo=0.0, hi=1.0),
         "seed": Option(int, 1, "random seed for jitter and random fields", lo=0),
+        "relax_steps": Option(int, 0, "taylor_green: steps of relaxation of the starting "
+                              "arrangement: the fluid at rest on the jittered lattice "
+                              "(case.jitter > 0; 1 = a random position per cell) moved by the "
+                              "scheme's own forces with damped velocities until its faces "
+                              "close, then the vortex sampled at the relaxed positions (masses "
+                              "rho V_i, no net momentum): a disordered start with no lattice "
+                              "to break up (400 at 24^3-32^3; one process on the CPU, before "
+                              "the run; docs/noise_mitigation.md); 0 = the lattice start",
+                              lo=0, hi=100000),
+        "relax_damping": Option(float, 0.95, "factor on the velocities after every relaxation "
+                                "step (case.relax_steps; 0 quenches them)", lo=0.0, hi=1.0,
+                                hi_open=True),
         "file": Option(str, "", "HDF5 snapshot in the GIZMO/GADGET layout to start from "
                        "(case.name = \"snapshot\"; needs PartType0/Coordinates, Velocities, "
                        "Masses; uses SmoothingLength and ParticleIDs if present)"),
@@ -400,6 +412,20 @@ def _cross_checks(cfg: Config):
     if not lo <= cfg.scheme.n_ngb <= hi:
         raise ConfigError(f"scheme.n_ngb = {cfg.scheme.n_ngb:g}: expected a number in "
                           f"[{lo}, {hi}] for kernel {cfg.scheme.kernel!r}")
+    if cfg.case.relax_steps > 0:
+        if cfg.case.name != "taylor_green":
+            raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps}: only the "
+                              f"taylor_green case relaxes its start (case.name = "
+                              f"{cfg.case.name!r})")
+        if cfg.scheme.method != "wcmfm":
+            raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps}: the relaxed start "
+                              f"is wcmfm's (its masses come from the particle volumes; "
+                              f"{cfg.scheme.method} carries its density from the lattice "
+                              f"volume)")
+        if not cfg.case.jitter > 0.0:
+            raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps} relaxes a disordered "
+                              f"start: set case.jitter > 0 (1 = a random position per lattice "
+                              f"cell; the lattice itself has nothing to relax)")
     if cfg.case.name == "snapshot" and not cfg.case.file:
         raise ConfigError("case.file = '': case.name = \"snapshot\" needs the path of an HDF5 "
                           "snapshot")

@@ -9,37 +9,17 @@ Taylor-Green velocity and density sampled at the relaxed positions (docs/noise_m
     sphles run examples/taylor_green_low_mach.toml --set case.name=snapshot \\
         --set case.file=runs/relaxed32.h5 --set fluid.eta=0.01 --set run.t_end=10
 
-is the same start as ``--set case.jitter=1 --set case.relax_steps=400`` (the state to
-round-off; the snapshot stores positions, velocities, masses, H and ids). Progress is the
-median face-closure error |sum_j A_ij| / V_i^(2/3) and the relative spread of the particle
-volumes, printed every ``--every`` steps.
+is the same start as ``--set case.jitter=1 --set case.relax_steps=400``: this script makes
+that start in one process and writes it with the run's snapshot writer. Progress (every
+tenth of the steps) is the median face-closure error |sum_j A_ij| / V_i^(2/3) and the
+relative spread of the particle volumes.
 """
 import argparse
 from pathlib import Path
 
-import h5py
-import numpy as np
-
-from sphles.cases.relaxed import relax, taylor_green_on
 from sphles.config import load_config
-
-
-def write(path, x, v, m, H, ids, box):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "w") as h:
-        hd = h.create_group("Header")
-        hd.attrs["Time"] = 0.0
-        hd.attrs["BoxSize"] = float(box[0])
-        hd.attrs["BoxLengths"] = np.asarray(box, dtype=np.float64)
-        hd.attrs["NumPart_ThisFile"] = np.array([len(m), 0, 0, 0, 0, 0])
-        hd.attrs["NumPart_Total"] = np.array([len(m), 0, 0, 0, 0, 0])
-        g = h.create_group("PartType0")
-        g["Coordinates"] = x
-        g["Velocities"] = v
-        g["Masses"] = m
-        g["SmoothingLength"] = H
-        g["ParticleIDs"] = ids
+from sphles.integrate import Simulation
+from sphles.io.snapshots import write_snapshot
 
 
 def main(argv=None):
@@ -53,21 +33,18 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=400, help="relaxation steps")
     ap.add_argument("--damping", type=float, default=0.95,
                     help="velocity factor after every relaxation step (0: quench; below 1)")
-    ap.add_argument("--every", type=int, default=25, help="progress every this many steps")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="further configuration overrides of the relaxation")
     ap.add_argument("-o", "--output", required=True, help="snapshot file to write")
     a = ap.parse_args(argv)
     sets = [f"case.n={a.n}", f"case.jitter={a.jitter}", f"case.seed={a.seed}",
+            f"case.relax_steps={a.steps}", f"case.relax_damping={a.damping}",
             f"run.threads={a.threads}", *a.set]
-    cfg = load_config(a.config, sets)
-    sim, history = relax(cfg, a.steps, a.damping, every=a.every)
-    st = taylor_green_on(sim, cfg)
-    write(a.output, st.x, st.v, st.m, st.H, st.ids, st.box)
-    print(f"wrote {a.output}: {st.n} particles, mass {st.m.sum():.6f} "
-          f"(lattice {cfg.fluid.rho_ref * float(np.prod(st.box)):.6f} x mean TGV density)")
-    return history
+    sim = Simulation(load_config(a.config, sets))      # the in-run relaxed start
+    Path(a.output).parent.mkdir(parents=True, exist_ok=True)
+    write_snapshot(a.output, sim)
+    print(f"wrote {a.output}: {sim.n} particles")
 
 
 if __name__ == "__main__":

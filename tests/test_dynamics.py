@@ -172,8 +172,8 @@ def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_pa
 
     out = tmp_path / "relaxed.h5"
     load_script("benchmarks/relaxed_start.py").main(
-        ["--config", str(paper), "--n", "8", "--steps", "40", "--every", "20", "--damping",
-         "0.9", "--threads", "1", "--set", "scheme.n_ngb=64", "-o", str(out)])
+        ["--config", str(paper), "--n", "8", "--steps", "40", "--damping", "0.9",
+         "--threads", "1", "--set", "scheme.n_ngb=64", "-o", str(out)])
     snap = make_simulation(load_config(paper, sets + ["case.name=snapshot",
                                                       f"case.file={out}"])).state
     i, j = np.argsort(st.ids), np.argsort(snap.ids)

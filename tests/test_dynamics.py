@@ -1,4 +1,5 @@
 """Conservation, invariance and accuracy of the full scheme on small particle numbers."""
+import io
 import math
 
 import numpy as np
@@ -199,3 +200,36 @@ def test_relaxed_start_names_the_snapshot_route_under_mpi():
     cfg = load_config(None, ["case.relax_steps=10", "case.jitter=1.0"])
     with pytest.raises(ConfigError, match="relaxed_start.py"):
         relaxed_taylor_green(cfg, rows=(0, 8))
+
+
+def test_a_relaxed_run_keeps_its_start_for_analysis(tmp_path, monkeypatch):
+    """A run with case.relax_steps and no snapshot at t = 0 writes initial_state.h5 (the
+    relaxed start); analysis takes the initial positions from it and never rebuilds the
+    start (which would re-run the relaxation: minutes at 32^3, hours at 128^3)."""
+    import sphles.cases
+    from sphles.diagnostics.analyze import _initial_state, list_snapshots
+    from sphles.io.snapshots import INITIAL_STATE, read_snapshot
+    from sphles.runner import run
+    sets = ["case.n=8", "scheme.n_ngb=64", "case.jitter=1.0", "case.relax_steps=4",
+            "run.threads=1", "run.max_steps=2", "run.t_end=1.0", "run.snapshot_times=[]",
+            "run.progress_interval=1000"]
+    cfg = load_config(None, sets)
+    sim = run(cfg, tmp_path / "relaxed", stream=io.StringIO())
+    start = Simulation(load_config(None, sets)).state        # the same start, rebuilt
+    kept = read_snapshot(tmp_path / "relaxed" / INITIAL_STATE)
+    i, j = np.argsort(start.ids), np.argsort(kept["ParticleIDs"])
+    assert np.max(np.abs(start.x[i] - kept["Coordinates"][j])) < 1e-12
+    assert sim.step_count == 2
+
+    def no_rebuild(cfg):
+        raise AssertionError("analysis rebuilt the start")
+    monkeypatch.setattr(sphles.cases, "make_initial_state", no_rebuild)
+    rd = tmp_path / "relaxed"
+    x0, ids0 = _initial_state(rd, list_snapshots(rd), cfg)
+    assert np.array_equal(np.asarray(ids0), kept["ParticleIDs"])
+
+    # with a snapshot at t = 0 the start is there already: nothing extra is written
+    run(load_config(None, sets[:-2] + ["run.snapshot_times=[0.0]"]), tmp_path / "snap0",
+        stream=io.StringIO())
+    assert not (tmp_path / "snap0" / INITIAL_STATE).exists()
+    assert list_snapshots(tmp_path / "snap0")

@@ -98,7 +98,8 @@ SCHEMA: dict[str, dict[str, Option]] = {
                               "close, then the vortex sampled at the relaxed positions (masses "
                               "rho V_i, no net momentum): a disordered start with no lattice "
                               "to break up (400 at 24^3-32^3; one process on the CPU, before "
-                              "the run; docs/noise_mitigation.md); 0 = the lattice start",
+                              "the run, kept as initial_state.h5 for analysis; "
+                              "docs/noise_mitigation.md); 0 = the lattice start",
                               lo=0, hi=100000),
         "relax_damping": Option(float, 0.95, "factor on the velocities after every relaxation "
                                 "step (case.relax_steps; 0 quenches them)", lo=0.0, hi=1.0,

@@ -24,7 +24,7 @@ from .integrate import Simulation, SimulationError, collective, rank_rows
 from .io.atomic import write_text_atomic
 from .io.checkpoint import read_checkpoint, write_checkpoint
 from .io.series import COLUMNS, SeriesWriter
-from .io.snapshots import SnapshotError, snapshot_name, write_snapshot
+from .io.snapshots import INITIAL_STATE, SnapshotError, snapshot_name, write_snapshot
 from .io.xdmf import write_series_xdmf, write_snapshot_xdmf
 from .parallel import world
 from .physics.eos import barotropic_pressure
@@ -205,7 +205,10 @@ class Runner:
         try:
             if fresh:
                 self.series.add(series_row(sim))
+                snaps_before = self.snap_index
                 self._snapshot_due()
+                if cfg.case.relax_steps > 0 and self.snap_index == snaps_before:
+                    write_snapshot(self.out / INITIAL_STATE, sim)
             while sim.t < t_end * (1.0 - 1e-12):
                 target = min([t_end] + self.snaps)
                 dt = sim.dt
@@ -271,7 +274,8 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
         sim = make_simulation(cfg)
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-        for f in list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf")):
+        for f in (list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf"))
+                  + list(out.glob(INITIAL_STATE))):
             f.unlink()
         if (out / "analysis").is_dir():
             shutil.rmtree(out / "analysis")   # analysis of the run being replaced

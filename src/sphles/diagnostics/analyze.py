@@ -30,7 +30,7 @@ import h5py
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.snapshots import read_snapshot
+from ..io.snapshots import INITIAL_STATE, read_snapshot
 from ..kernels import kernel_id
 from .implicit_sfs import implicit_sfs, tau_norm_and_r
 from .slices import AXES, initial_positions, plane_axes, slice_map
@@ -137,12 +137,17 @@ def _lenient_config(raw):
 
 def _initial_state(run_dir, snaps, cfg):
     """(x0, ids0) of the initial state: the step-0 snapshot if the run has one, else the
-    configured initial condition (None if neither is available)."""
+    start the run kept (``initial_state.h5``, written for a relaxed start), else the
+    configured initial condition (None if none is available)."""
     for p in snaps:
         t, step = snapshot_header(p)
         if step == 0:
             s = read_snapshot(p)
             return s["Coordinates"], s["ParticleIDs"]
+    kept = Path(run_dir) / INITIAL_STATE
+    if kept.is_file():
+        s = read_snapshot(kept)
+        return s["Coordinates"], s["ParticleIDs"]
     if cfg is not None:
         try:
             from ..cases import make_initial_state

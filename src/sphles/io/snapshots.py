@@ -116,3 +116,8 @@ def read_snapshot(path, rows=None):
 
 def snapshot_name(index):
     return f"snapshot_{index:04d}.h5"
+
+
+# The start a run keeps when its initial state is costly to rebuild (case.relax_steps > 0)
+# and no snapshot is due at t = 0: analysis reads it instead of re-running the relaxation.
+INITIAL_STATE = "initial_state.h5"

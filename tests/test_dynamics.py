@@ -227,6 +227,11 @@ def test_a_relaxed_run_keeps_its_start_for_analysis(tmp_path, monkeypatch):
     rd = tmp_path / "relaxed"
     x0, ids0 = _initial_state(rd, list_snapshots(rd), cfg)
     assert np.array_equal(np.asarray(ids0), kept["ParticleIDs"])
+    # a relaxed run without the file (written before it was kept): no tracer, no rebuild
+    (rd / INITIAL_STATE).unlink()
+    said = io.StringIO()
+    assert _initial_state(rd, list_snapshots(rd), cfg, said) is None
+    assert "re-run the relaxation" in said.getvalue()
 
     # with a snapshot at t = 0 the start is there already: nothing extra is written
     run(load_config(None, sets[:-2] + ["run.snapshot_times=[0.0]"]), tmp_path / "snap0",

@@ -135,10 +135,11 @@ def _lenient_config(raw):
         return None
 
 
-def _initial_state(run_dir, snaps, cfg):
+def _initial_state(run_dir, snaps, cfg, stream=None):
     """(x0, ids0) of the initial state: the step-0 snapshot if the run has one, else the
     start the run kept (``initial_state.h5``, written for a relaxed start), else the
-    configured initial condition (None if none is available)."""
+    configured initial condition (None if none is available, and for a relaxed start
+    without its file: rebuilding it would re-run the relaxation)."""
     for p in snaps:
         t, step = snapshot_header(p)
         if step == 0:
@@ -148,6 +149,13 @@ def _initial_state(run_dir, snaps, cfg):
     if kept.is_file():
         s = read_snapshot(kept)
         return s["Coordinates"], s["ParticleIDs"]
+    if cfg is not None and getattr(cfg.case, "relax_steps", 0) > 0:
+        if stream is not None:
+            stream.write(f"analyze: {run_dir} has no {INITIAL_STATE} (a relaxed start, "
+                         f"case.relax_steps = {cfg.case.relax_steps}): no initial-position "
+                         f"slice (tracer_*0); rebuilding the start would re-run the "
+                         f"relaxation\n")
+        return None
     if cfg is not None:
         try:
             from ..cases import make_initial_state
@@ -280,7 +288,7 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
             todo.append(i)
     outdir = run_dir / "analysis"
     outdir.mkdir(exist_ok=True)
-    x0ids = _initial_state(run_dir, snaps, cfg) if opts.slices else None
+    x0ids = _initial_state(run_dir, snaps, cfg, stream) if opts.slices else None
     results, groups = [], {}
     for i in todo:
         res, attrs, data = analyze_snapshot(snaps[i], tags[i], outdir, kid, kernel, eta,

@@ -274,9 +274,9 @@ def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None
         sim = make_simulation(cfg)
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-        for f in (list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf"))
-                  + list(out.glob(INITIAL_STATE))):
+        for f in list(out.glob("snapshot_*.h5")) + list(out.glob("*.xmf")):
             f.unlink()
+        (out / INITIAL_STATE).unlink(missing_ok=True)
         if (out / "analysis").is_dir():
             shutil.rmtree(out / "analysis")   # analysis of the run being replaced
         (out / CHECKPOINT).unlink(missing_ok=True)

@@ -140,16 +140,13 @@ def _initial_state(run_dir, snaps, cfg, stream=None):
     start the run kept (``initial_state.h5``, written for a relaxed start), else the
     configured initial condition (None if none is available, and for a relaxed start
     without its file: rebuilding it would re-run the relaxation)."""
-    for p in snaps:
-        t, step = snapshot_header(p)
-        if step == 0:
-            s = read_snapshot(p)
-            return s["Coordinates"], s["ParticleIDs"]
     kept = Path(run_dir) / INITIAL_STATE
-    if kept.is_file():
-        s = read_snapshot(kept)
+    start = next((p for p in snaps if snapshot_header(p)[1] == 0),
+                 kept if kept.is_file() else None)
+    if start is not None:
+        s = read_snapshot(start)
         return s["Coordinates"], s["ParticleIDs"]
-    if cfg is not None and getattr(cfg.case, "relax_steps", 0) > 0:
+    if cfg is not None and cfg.case.relax_steps > 0:
         if stream is not None:
             stream.write(f"analyze: {run_dir} has no {INITIAL_STATE} (a relaxed start, "
                          f"case.relax_steps = {cfg.case.relax_steps}): no initial-position "

@@ -1,5 +1,5 @@
 """The relaxed Taylor-Green start (``case.relax_steps``, sphles.cases.relaxed) written as a
-snapshot, for MPI runs (the relaxation itself runs in one process) and for reusing one start.
+snapshot, for reusing one start (several runs, or other rank counts, from one relaxation).
 
 The uniform fluid at rest from a random position in each lattice cell (``--jitter 1``)
 relaxed by the scheme's own forces with the velocities damped after every step, then the

@@ -185,7 +185,6 @@ def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_pa
 @pytest.mark.parametrize("extra, says", [
     (["case.jitter=0.0"], "case.jitter > 0"),
     (["case.jitter=1.0", "case.name=sound_wave"], "only the taylor_green case"),
-    (["case.jitter=1.0", "scheme.method=delta_plus_sph"], "wcmfm's"),
 ])
 def test_relaxed_start_refuses_what_it_cannot_do(extra, says):
     from sphles.config import ConfigError
@@ -193,13 +192,29 @@ def test_relaxed_start_refuses_what_it_cannot_do(extra, says):
         load_config(None, ["case.relax_steps=10", *extra])
 
 
-def test_relaxed_start_names_the_snapshot_route_under_mpi():
-    """An MPI rank builds only its rows; the relaxation needs the whole state in one process."""
-    from sphles.cases.relaxed import relaxed_taylor_green
-    from sphles.config import ConfigError
-    cfg = load_config(None, ["case.relax_steps=10", "case.jitter=1.0"])
-    with pytest.raises(ConfigError, match="relaxed_start.py"):
-        relaxed_taylor_green(cfg, rows=(0, 8))
+def test_relaxed_start_of_delta_plus_sph_is_its_shifting_equilibrium():
+    """delta+-SPH relaxes by its own particle shifting (docs/noise_mitigation.md): the median
+    kernel closure of a random arrangement falls by more than 3x in 40 steps (measured at
+    12^3: 0.091 -> 0.025, its level to 200 steps); its start carries the Taylor-Green density
+    exactly (masses rho_TGV V_box / N, initial_fields' rho = m / (V_box / N)) with no net
+    momentum, and the particles are the relaxed ones, not the jittered lattice."""
+    from sphles.cases import taylor_green_fields
+    from sphles.cases.relaxed import relax
+    sets = ["case.n=12", "scheme.method=delta_plus_sph", "case.jitter=1.0", "run.threads=1",
+            "run.progress_interval=1000", "case.relax_damping=0.9"]
+    cfg = load_config(None, sets + ["case.relax_steps=40"])
+    _, history = relax(cfg, 40, 0.9, every=40, stream=io.StringIO())
+    assert history[-1][1] < history[0][1] / 3.0
+    sim = Simulation(cfg)
+    st = sim.state
+    _, rho = taylor_green_fields(cfg, st.x)
+    assert np.max(np.abs(sim.host("rho")[0] / rho - 1.0)) < 1e-14
+    assert np.max(np.abs((st.m[:, None] * st.v).sum(axis=0))) < 1e-12 * np.sum(st.m)
+    jittered = Simulation(load_config(None, sets + ["case.relax_steps=0"])).state
+    i, j = np.argsort(st.ids), np.argsort(jittered.ids)
+    d = np.abs(st.x[i] - jittered.x[j])
+    d = np.minimum(d, 2 * np.pi - d)
+    assert np.median(d) > 1e-3 * (2 * np.pi / 12)
 
 
 def test_a_relaxed_run_keeps_its_start_for_analysis(tmp_path, monkeypatch):

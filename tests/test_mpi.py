@@ -252,6 +252,23 @@ def test_start_from_a_snapshot_on_two_ranks(tmp_path):
         assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
 
 
+@pytest.mark.parametrize("method", ["wcmfm", "delta_plus_sph"])
+def test_relaxed_start_on_two_ranks_matches_the_serial_run(tmp_path, method):
+    """case.relax_steps under MPI: the relaxation is a distributed run of the same ranks and
+    each rank receives its rows of the relaxed particles; 2 steps after it the state is the
+    one-process run's to round-off (was refused before: one process only)."""
+    over = ["case.n=8", "scheme.n_ngb=64", "case.jitter=1.0", "case.relax_steps=10",
+            "case.relax_damping=0.9", f"scheme.method={method}"]
+    s = steps(tmp_path, 0, 2, over)
+    r = steps(tmp_path, 2, 2, over)
+    assert np.array_equal(s["ids"], r["ids"])
+    assert rel(s["m"], r["m"]) < ROUNDOFF
+    assert rel(s["x"], r["x"], periodic=2 * np.pi) < ROUNDOFF
+    for k in ("v", "rho", "acc"):
+        assert rel(s[k], r[k]) < ROUNDOFF, (k, rel(s[k], r[k]))
+    assert len(np.unique(r["owner_first"])) == 2
+
+
 def test_an_unexpected_error_on_one_rank_ends_every_rank(tmp_path):
     """Rank 0 cannot write a snapshot (its name is taken by a directory): it prints the
     traceback and aborts the job; no rank is left waiting in a collective."""

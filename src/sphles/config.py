@@ -96,9 +96,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                               "(case.jitter > 0; 1 = a random position per cell) moved by the "
                               "scheme's own forces with damped velocities until its faces "
                               "close, then the vortex sampled at the relaxed positions (masses "
-                              "rho V_i, no net momentum): a disordered start with no lattice "
-                              "to break up (400 at 24^3-32^3; one process on the CPU, before "
-                              "the run, kept as initial_state.h5 for analysis; "
+                              "rho V_i, V_i the particle volume of wcmfm, V_box / N of "
+                              "delta_plus_sph; no net momentum): a disordered start with no "
+                              "lattice to break up (400 at 24^3-32^3; on the CPU, on every "
+                              "MPI rank of the run, before it; kept as initial_state.h5 for "
+                              "analysis; "
                               "docs/noise_mitigation.md); 0 = the lattice start",
                               lo=0, hi=100000),
         "relax_damping": Option(float, 0.95, "factor on the velocities after every relaxation "
@@ -418,11 +420,6 @@ def _cross_checks(cfg: Config):
             raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps}: only the "
                               f"taylor_green case relaxes its start (case.name = "
                               f"{cfg.case.name!r})")
-        if cfg.scheme.method != "wcmfm":
-            raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps}: the relaxed start "
-                              f"is wcmfm's (its masses come from the particle volumes; "
-                              f"{cfg.scheme.method} carries its density from the lattice "
-                              f"volume)")
         if not cfg.case.jitter > 0.0:
             raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps} relaxes a disordered "
                               f"start: set case.jitter > 0 (1 = a random position per lattice "

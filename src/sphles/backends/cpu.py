@@ -710,6 +710,11 @@ class CPUBackend(Backend):
             np.add(self.own(base), self.own(rate) * h, out=self.own(out))
         self._stale(None, names=(out,))
 
+    def scale(self, name, factor):
+        """field *= factor (owned particles; the relaxation's damping of the velocities)."""
+        self.own(name)[...] *= factor
+        self._stale(None, names=(name,))
+
     # -- integrator (owned particles only) ------------------------------------------------------
     def kick(self, h, out="v"):
         kick_loop(self.own("v"), self.own("acc"), h, self.own(out))

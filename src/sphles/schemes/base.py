@@ -111,6 +111,11 @@ class Scheme:
     doc: str = ""
     backends: tuple = ("cpu", "cuda")
     initial_fields: Callable | None = None   # (cfg, state, n_total, box) -> {name: array}
+    #: The volume that turns a density sampled at the particles into their masses
+    #: (m_i = rho(x_i) V_i: the relaxed start, cases.relaxed): "kernel", the scheme's own
+    #: particle volume (WCMFM's V_i = 1 / sum_j W_ij, from which it computes the density),
+    #: or "lattice", V_box / N (a scheme whose initial_fields carries rho = m / (V_box / N))
+    start_volume: str = "kernel"
     extra: dict = field(default_factory=dict)
     #: Integer fields of the parameter record that select code paths of the pair functions
     #: (kernel, frame, Riemann solver, ...): backends compile the scheme's own loops with

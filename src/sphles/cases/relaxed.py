@@ -63,21 +63,17 @@ def _own_rows(sim, rows, names):
     comm = sim.comm
     if not comm.parallel:
         return arrays
+    from ..backends.distributed import pack_columns, unpack_columns
     from ..integrate import rank_rows
     ids = arrays[-1]
     n_total = comm.sum(len(ids))
     firsts = np.array([rank_rows(n_total, r, comm.size)[0] for r in range(1, comm.size)])
     dest = np.searchsorted(firsts, ids, side="right")
     order = np.argsort(dest, kind="stable")
-    counts = np.bincount(dest, minlength=comm.size)
-    cols = [a.reshape(len(a), -1).astype(np.float64) for a in arrays]
-    widths = [c.shape[1] for c in cols]
-    recv, _ = comm.exchange(np.concatenate(cols, axis=1)[order], counts)
-    out, c = [], 0
-    for a, w in zip(arrays, widths):
-        part = recv[:, c:c + w].astype(a.dtype)
-        out.append(part.reshape((len(recv),) + a.shape[1:]))
-        c += w
+    send = pack_columns([a.astype(np.float64) for a in arrays])[order]   # ids exact < 2^53
+    recv, _ = comm.exchange(send, np.bincount(dest, minlength=comm.size))
+    widths = [1 if a.ndim == 1 else a.shape[1] for a in arrays]
+    out = [p.astype(a.dtype) for a, p in zip(arrays, unpack_columns(recv, widths))]
     assert len(out[-1]) == rows[1] - rows[0]
     return out
 

@@ -66,8 +66,7 @@ def _own_rows(sim, rows, names):
     from ..backends.distributed import pack_columns, unpack_columns
     from ..integrate import rank_rows
     ids = arrays[-1]
-    n_total = comm.sum(len(ids))
-    firsts = np.array([rank_rows(n_total, r, comm.size)[0] for r in range(1, comm.size)])
+    firsts = np.array([rank_rows(sim.n, r, comm.size)[0] for r in range(1, comm.size)])
     dest = np.searchsorted(firsts, ids, side="right")
     order = np.argsort(dest, kind="stable")
     send = pack_columns([a.astype(np.float64) for a in arrays])[order]   # ids exact < 2^53

@@ -201,6 +201,24 @@ def test_report_draws_fig7_per_method_and_resolution(tmp_path):
     assert text.count("Figure 7:") == 1
 
 
+@pytest.mark.parametrize("configs, title", [
+    (["", '[sfs]\nmodel = "sigma"\nfilter_width = 1.0'], "WCMFM, without and with SIGMA"),
+    (["", '[scheme]\nshifting = "closure"\ndensity_diffusion = 0.1'],
+     "WCMFM, without and with noise mitigation"),
+    (['[scheme]\nshifting = "closure"', '[scheme]\ndensity_diffusion = 0.1'],
+     "WCMFM + noise mitigation"),
+    (['[sfs]\nmodel = "sigma"\nfilter_width = 0.0'], "WCMFM"),
+    (["", '[scheme]\nmethod = "delta_plus_sph"\n[sfs]\nmodel = "sigma"\nfilter_width = 2.0'],
+     "WCMFM and delta+-SPH, without and with SIGMA"),
+])
+def test_fig5_title_says_what_the_runs_are(configs, title):
+    # the noise study's WCMFM-only figure once read "WCMFM and WCMFM + SIGMA" with no SFS in it
+    from sphles.report import ReportRun, fig5_title
+    runs = [ReportRun(f"r{k}", f"/nonexistent/r{k}", planned_config=c or "[run]\n")
+            for k, c in enumerate(configs)]
+    assert fig5_title(runs) == title
+
+
 def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
     p = _study(tmp_path, '[[run]]\nname = "a"\nset = ["run.t_end=0.2"]\n')
     out = tmp_path / "out"

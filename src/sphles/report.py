@@ -122,6 +122,30 @@ class ReportRun:
 METHOD_NAMES = {"wcmfm": ("WCMFM", "WCMFM"), "delta_plus_sph": ("delta+-SPH", "&delta;+-SPH")}
 
 
+def _both_ways(flags, phrase):
+    """' + phrase', ', without and with phrase' or '' as flags are all, some or none set."""
+    if all(flags):
+        return f" + {phrase}"
+    return f", without and with {phrase}" if any(flags) else ""
+
+
+def fig5_title(runs):
+    """Fig. 5's title from what its runs are: their methods, whether WCMFM runs use
+    noise mitigation (shifting, density diffusion; delta+-SPH has both by definition)
+    and whether they use an SFS model."""
+    names = list(dict.fromkeys(METHOD_NAMES.get(r.method, (r.method,))[0] for r in runs))
+    wc = [r for r in runs if r.method == "wcmfm"]
+    mitigated = [r.get("scheme", "shifting", "auto") not in ("auto", "none")
+                 or float(r.get("scheme", "density_diffusion", -1.0)) > 0 for r in wc]
+    title = " and ".join(names)
+    if len(names) == 1:
+        title += _both_ways(mitigated, "noise mitigation")
+    elif any(mitigated):
+        title += " (WCMFM" + _both_ways(mitigated, "noise mitigation") + ")"
+    models = sorted({r.get("sfs", "model", "none").upper() for r in runs if r.sfs})
+    return title + _both_ways([r.sfs for r in runs], " / ".join(models) or "SFS")
+
+
 def _format_label(label, config):
     """``label`` with {n}, {n_ngb}, {f} from the run's configuration."""
     vals = {"n": config.get("case", {}).get("n", "?"),
@@ -458,9 +482,7 @@ def write_report(study_dir, outdir=None):
     t5 = _tagged(runs, "5")
     if t5:
         page.h2("Figure 5: kinetic energy, dissipation and spectra")
-        methods = {r.method for r, _ in t5}
-        title = ("WCMFM and WCMFM + SIGMA" if methods == {"wcmfm"}
-                 else "WCMFM and delta+-SPH, without and with SIGMA")
+        title = fig5_title([r for r, _ in t5])
         page.figure(plot_energy_panels([r for r, _ in t5], outdir / "fig5_energy.png",
                                        title, [lab for _, lab in t5]),
                     "Fig. 5(a,b): e<sub>v</sub>(t) and &epsilon;<sub>t</sub>(t) against the "

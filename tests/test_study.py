@@ -153,7 +153,7 @@ def test_failed_run_is_recorded_not_retried_and_redone_on_request(tmp_path, caps
     assert main(["study", str(p), "-o", str(out), "--redo", "nosuch"]) == 2
 
 
-def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys):
+def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys, monkeypatch):
     p = _study(tmp_path, TWO + '\n[[run]]\nname = "sigma_hi"\nset = ["case.n=10"]\n')
     out = tmp_path / "out"
     assert main(["study", str(p), "-o", str(out), "--no-report", "--only", "sigma*"]) == 0
@@ -167,6 +167,15 @@ def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys):
     rows = {row[0]: row for row in runs_table(list(runs.values()))[1]}
     assert rows["wcmfm"][2:4] == ["8³", "none"] and rows["sigma"][3] == "sigma f = 1"
     assert rows["sigma_hi"][2] == "10³"
+    # fig. 5's title names what is drawn: the run not started has no curve, so no "without"
+    import sphles.report as report
+    titles, draw = [], report.plot_energy_panels
+    monkeypatch.setattr(report, "plot_energy_panels",
+                        lambda runs, path, title, *a, **k: (titles.append(title),
+                                                            draw(runs, path, title, *a, **k))[1])
+    report.write_report(out)
+    assert titles[0] == "WCMFM + SIGMA"
+    monkeypatch.undo()
     assert (out / "sigma_hi" / "analysis" / "analysis.h5").exists()
     # the rest later, into the same directory; the finished ones are not redone
     assert main(["study", str(p), "-o", str(out), "--only", "wcmfm"]) == 0

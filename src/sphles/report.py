@@ -482,7 +482,8 @@ def write_report(study_dir, outdir=None):
     t5 = _tagged(runs, "5")
     if t5:
         page.h2("Figure 5: kinetic energy, dissipation and spectra")
-        title = fig5_title([r for r, _ in t5])
+        drawn = [r for r, _ in t5 if r.series is not None]  # the panels skip the others
+        title = fig5_title(drawn or [r for r, _ in t5])
         page.figure(plot_energy_panels([r for r, _ in t5], outdir / "fig5_energy.png",
                                        title, [lab for _, lab in t5]),
                     "Fig. 5(a,b): e<sub>v</sub>(t) and &epsilon;<sub>t</sub>(t) against the "

@@ -219,6 +219,7 @@ def test_report_draws_fig7_per_method_and_resolution(tmp_path):
     (['[sfs]\nmodel = "sigma"\nfilter_width = 0.0'], "WCMFM"),
     (["", '[scheme]\nmethod = "delta_plus_sph"\n[sfs]\nmodel = "sigma"\nfilter_width = 2.0'],
      "WCMFM and delta+-SPH, without and with SIGMA"),
+    (['[scheme]\nmethod = "delta_plus_sph"'] * 2, "delta+-SPH"),
 ])
 def test_fig5_title_says_what_the_runs_are(configs, title):
     # the noise study's WCMFM-only figure once read "WCMFM and WCMFM + SIGMA" with no SFS in it

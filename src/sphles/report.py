@@ -124,7 +124,7 @@ METHOD_NAMES = {"wcmfm": ("WCMFM", "WCMFM"), "delta_plus_sph": ("delta+-SPH", "&
 
 def _both_ways(flags, phrase):
     """' + phrase', ', without and with phrase' or '' as flags are all, some or none set."""
-    if all(flags):
+    if flags and all(flags):
         return f" + {phrase}"
     return f", without and with {phrase}" if any(flags) else ""
 

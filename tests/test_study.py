@@ -173,8 +173,13 @@ def test_only_runs_the_selected_runs_and_reports_all(tmp_path, capsys, monkeypat
     monkeypatch.setattr(report, "plot_energy_panels",
                         lambda runs, path, title, *a, **k: (titles.append(title),
                                                             draw(runs, path, title, *a, **k))[1])
+    colours, spectra = [], report.plot_spectra
+    monkeypatch.setattr(report, "plot_spectra", lambda curves, *a, **k: (
+        colours.append([c["color"] for c in curves]), spectra(curves, *a, **k))[1])
     report.write_report(out)
     assert titles[0] == "WCMFM + SIGMA"
+    # and its spectrum has the colour of its energy curve (the first drawn: C0)
+    assert colours[0] == ["C0"]
     monkeypatch.undo()
     assert (out / "sigma_hi" / "analysis" / "analysis.h5").exists()
     # the rest later, into the same directory; the finished ones are not redone

@@ -255,10 +255,12 @@ def plot_ev_groups(groups, path, titles):
 
 def plot_spectra_at(runs, labels, path, t, title):
     curves = []
-    for k, (r, lab) in enumerate(zip(runs, labels)):
+    k = 0  # counts the runs with a series, as plot_energy_panels does: one colour per run
+    for r, lab in zip(runs, labels):
+        st = _style(r, k)
+        k += r.series is not None
         c = spectrum_curve(r.analysis, t, lab)
         if c is not None:
-            st = _style(r, k)
             curves.append(dict(c, color=st["color"], ls=st["ls"]))
     if not curves:
         return None

@@ -188,11 +188,22 @@ def _style(run, k):
     return {"color": f"C{k % 10}", "ls": "--" if run.sfs else "-", "lw": 1.5}
 
 
+def _styles(runs):
+    """Each run's line style, the colour counting only the runs with a series (those the
+    energy panels draw), so that a run has one colour in a figure's energy and spectra."""
+    styles, k = [], 0
+    for r in runs:
+        styles.append(_style(r, k))
+        k += r.series is not None
+    return styles
+
+
 # ------------------------------------------------------------------------------ figures
 
 def plot_energy_panels(runs, path, title, labels, eps=True, dns=True):
     """e_v(t) (and eps_t(t)) of runs against the DNS; returns path or None."""
-    runs_l = [(r, lab) for r, lab in zip(runs, labels) if r.series is not None]
+    runs_l = [(r, lab, st) for r, lab, st in zip(runs, labels, _styles(runs))
+              if r.series is not None]
     if not runs_l:
         return None
     n = 2 if eps else 1
@@ -205,8 +216,7 @@ def plot_energy_panels(runs, path, title, labels, eps=True, dns=True):
         a1.plot(d["t"], d["e_v"], "k-", lw=1.2, label=f"DNS Re = {DNS_RE}")
         if eps:
             a2.plot(d["t"], d["eps_t"], "k-", lw=1.2, label=f"DNS Re = {DNS_RE}")
-    for k, (r, lab) in enumerate(runs_l):
-        st = _style(r, k)
+    for r, lab, st in runs_l:
         suffix = "" if r.status == "complete" else f" ({r.status})"
         a1.plot(r.series["t"], r.series["e_v"], label=lab + suffix, **st)
         if eps:
@@ -219,7 +229,7 @@ def plot_energy_panels(runs, path, title, labels, eps=True, dns=True):
         a2.set_ylabel(r"$\epsilon_t = -\mathrm{d}e_v/\mathrm{d}t$ [m$^2$/s$^3$]")
         a2.set_title("(b) averaged dissipation rate")
     for a in [a1] + ([a2] if eps else []):
-        a.set_xlim(0, max(r.t_end for r, _ in runs_l))
+        a.set_xlim(0, max(r.t_end for r, _, _ in runs_l))
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.suptitle(title, fontsize=11)
@@ -255,10 +265,7 @@ def plot_ev_groups(groups, path, titles):
 
 def plot_spectra_at(runs, labels, path, t, title):
     curves = []
-    k = 0  # counts the runs with a series, as plot_energy_panels does: one colour per run
-    for r, lab in zip(runs, labels):
-        st = _style(r, k)
-        k += r.series is not None
+    for r, lab, st in zip(runs, labels, _styles(runs)):
         c = spectrum_curve(r.analysis, t, lab)
         if c is not None:
             curves.append(dict(c, color=st["color"], ls=st["ls"]))

@@ -1,12 +1,14 @@
 """sphles study and sphles report (issue: the paper's whole study from one command)."""
 import json
 import re
+import shutil
 import time
 
 import pytest
 
 from sphles.cli import main
 from sphles.config import ConfigError
+from sphles.report import write_report
 from sphles.study import StudyRunner, config_differences, load_study
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -213,6 +215,14 @@ def test_report_draws_fig7_per_method_and_resolution(tmp_path):
             "fig7c_spectra_wcmfm_8.png", "fig7c_spectra_delta_plus_sph_8.png"} <= imgs
     assert "(&delta;+-SPH + SIGMA, 8³)" in text and "(WCMFM + SIGMA, 8³)" in text
     assert text.count("Figure 7:") == 1
+    # a study whose delta+-SPH runs have not started: one group, untagged names
+    for name in ("d", "d_f1"):
+        shutil.rmtree(out / name)
+    text = write_report(out, tmp_path / "rep1").read_text()
+    imgs = set(re.findall(r'<img src="([^"]+)"', text))
+    assert {"fig7a_energy.png", "fig7c_spectra.png"} <= imgs
+    assert not any("delta_plus_sph" in i or "_wcmfm_" in i for i in imgs)
+    assert "(WCMFM + SIGMA)" in text and "&delta;+-SPH + SIGMA" not in text
 
 
 @pytest.mark.parametrize("configs, title", [

@@ -525,6 +525,9 @@ def write_report(study_dir, outdir=None):
         groups = {}
         for r, lab in _tagged(runs, fig):
             groups.setdefault((r.method, int(r.get("case", "n", 0))), []).append((r, lab))
+        # a group none of whose runs has a series yet draws nothing: it neither gets a
+        # figure nor makes the others' file names carry a method/resolution tag
+        groups = {k: tg for k, tg in groups.items() if any(r.series is not None for r, _ in tg)}
         several = len(groups) > 1
         for (method, n), tg in groups.items():
             if first7:

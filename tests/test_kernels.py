@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from sphles.kernels import KERNEL_IDS, kernel_w, kernel_w_dh, kernel_w_dw
+from sphles.kernels import KERNEL_IDS, kernel_w, kernel_w_dh, kernel_w_dw, kernel_w_f_inv
 
 
 @pytest.mark.parametrize("name", list(KERNEL_IDS))
@@ -42,3 +42,19 @@ def test_kernel_compact_positive_monotone(name):
     assert kernel_w(kid, 1.0, H) == 0.0 and kernel_w(kid, 1.5, H) == 0.0
     w = np.array([kernel_w(kid, r, H) for r in np.linspace(0, 0.999, 200)])
     assert np.all(w > 0) and np.all(np.diff(w) <= 0)
+
+
+@pytest.mark.parametrize("name", list(KERNEL_IDS))
+def test_kernel_gradient_factor_is_minus_derivative_over_r(name):
+    """kernel_w_f_inv's (W, -W'/r), the Wendland kernels' without a division, against
+    kernel_w_dw: to round-off inside the support (including r -> 0, where -W'/r stays
+    finite), zero outside."""
+    kid = KERNEL_IDS[name]
+    H = 1.3
+    for r in np.concatenate([[1e-7 * H], np.linspace(0.003, 0.999, 61) * H]):
+        w, f = kernel_w_f_inv(kid, r, 1.0 / H)
+        w0, dw = kernel_w_dw(kid, r, H)
+        assert abs(w - w0) <= 1e-13 * abs(w0)
+        assert abs(f + dw / r) <= 1e-12 * abs(dw / r) + 1e-14, (r, f, -dw / r)
+    assert kernel_w_f_inv(kid, H, 1.0 / H) == (0.0, 0.0)
+    assert kernel_w_f_inv(kid, 1.2 * H, 1.0 / H) == (0.0, 0.0)

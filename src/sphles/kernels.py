@@ -98,6 +98,44 @@ def kernel_wq(kid, q):
 
 
 @physics
+def kernel_wq_f(kid, q):
+    """(sigma w(q), -sigma w'(q) / q) for 0 < q: the kernel and its gradient factor, grad_i
+    W_ij = -W'(r)/r x_ij (x_ij = x_j - x_i) needing -w'/q.  The Wendland kernels' w' carries
+    the factor q, so their -w'/q is a polynomial (no division per pair, and finite at
+    q -> 0); the splines divide."""
+    if q >= 1.0:
+        return 0.0, 0.0
+    if kid == WENDLAND_C4:
+        s = 495.0 / (32.0 * _PI)
+        u = 1.0 - q
+        u5 = u * u * u * u * u
+        return s * u5 * u * (1.0 + 6.0 * q + (35.0 / 3.0) * q * q), \
+            s * (56.0 / 3.0) * (1.0 + 5.0 * q) * u5
+    if kid == WENDLAND_C2:
+        s = 21.0 / (2.0 * _PI)
+        u = 1.0 - q
+        u3 = u * u * u
+        return s * u3 * u * (1.0 + 4.0 * q), s * 20.0 * u3
+    if kid == WENDLAND_C6:
+        s = 1365.0 / (64.0 * _PI)
+        u = 1.0 - q
+        u7 = u * u * u * u * u * u * u
+        return s * u7 * u * (1.0 + 8.0 * q + 25.0 * q * q + 32.0 * q * q * q), \
+            s * 22.0 * (1.0 + 7.0 * q + 16.0 * q * q) * u7
+    w, dw = kernel_wq(kid, q)
+    return w, -dw / q
+
+
+@physics
+def kernel_w_f_inv(kid, r, hinv):
+    """(W(r, H), F = -W'(r)/r) from hinv = 1/H, 0 < r: grad_i W_ij = F x_ij (x_ij = x_j -
+    x_i), without the division by r that -W'/r costs for the Wendland kernels."""
+    h3 = hinv * hinv * hinv
+    w, f = kernel_wq_f(kid, r * hinv)
+    return w * h3, f * (h3 * hinv * hinv)
+
+
+@physics
 def kernel_w(kid, r, H):
     """W(r, H) in 3-D."""
     w, _ = kernel_wq(kid, r / H)

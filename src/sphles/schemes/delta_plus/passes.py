@@ -36,7 +36,7 @@ the pass's ``reads`` and ``writes`` arrays, in that order.
 import math
 
 from ...jit import physics
-from ...kernels import kernel_w_dw_inv
+from ...kernels import kernel_w_f_inv
 from ...physics.eos import barotropic_pressure, sound_speed
 from ...physics.flux import signal_velocity
 from ...physics.geometry import mls_apply, mls_inverse
@@ -82,17 +82,18 @@ def renormalisation_init(ins, i, prm):
             (z, z, z), z, shift_reference_weight_inv(prm.kid, vol[i], h_inv[i]))
 
 
-@physics
+# inlined (jit.physics): a call would pass its 28 accumulators through the stack per pair
+@physics(inline="always")
 def renormalisation_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
-    """Add neighbour j within H_i; grad_i W_ij = G x_ij, G = -W'(r)/r."""
+    """Add neighbour j within H_i; grad_i W_ij = c x_ij / V_j, c / V_j = -W'(r)/r."""
     x, H, h_inv, vol, rho, v = ins
     hinv = h_inv[i]
     if r2 <= 0.0 or r2 * hinv * hinv >= 1.0:
         return acc
     M, sr, su, sv, sw, g, s, a, wref = acc
     r = math.sqrt(r2)
-    w, dw = kernel_w_dw_inv(kid, r, hinv)
-    c = -dw / r * vol[j]
+    w, c = kernel_w_f_inv(kid, r, hinv)
+    c *= vol[j]
     cx = c * dx
     cy = c * dy
     cz = c * dz
@@ -175,8 +176,7 @@ def delta_plus_pair(dx, dy, dz, r2, Si, Sj, prm, kid):
     Vj, rj, pj, uj, vj, wj, gjx, gjy, gjz, muj, cj, Hj = Sj
     r = math.sqrt(r2)
     rinv = 1.0 / r
-    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
-    G = -dw * rinv
+    _, G = kernel_w_f_inv(kid, r, 2.0 / (Hi + Hj))
     gx = G * dx                      # grad_i W_ij
     gy = G * dy
     gz = G * dz
@@ -207,7 +207,9 @@ def rates_init(ins, i, prm):
     return S, 0.0, 0.0, 0.0, 0.0, 2.0 * S[10]
 
 
-@physics
+# inlined, as are stress_pair and deviatoric_rate: out of line, the stress operator's
+# arguments go through the stack per pair (2.5x the rates pass of the consistent set)
+@physics(inline="always")
 def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     """Add neighbour j, r < max(H_i, H_j)."""
     x, ids, H, vol, rho, v, grho, eta_sfs, m, J, du, L = ins
@@ -237,7 +239,7 @@ def rates_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     return Si, d + dd, fx + px, fy + py, fz + pz, max(vs, w)
 
 
-@physics
+@physics(inline="always")
 def deviatoric_rate(J, mu):
     """tau = mu (J + J^T - 2/3 tr(J) I) as a row-major 9-tuple (J[3a+b] = dv_a/dx_b)."""
     t = (J[0] + J[4] + J[8]) * (2.0 / 3.0)
@@ -246,7 +248,7 @@ def deviatoric_rate(J, mu):
             mu * (J[6] + J[2]), mu * (J[7] + J[5]), mu * (2.0 * J[8] - t))
 
 
-@physics
+@physics(inline="always")
 def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, residual, renormalised, Li, kid):
     """The viscous force of ``scheme.viscous_operator = "stress"`` on i from j:
     V_i V_j (tau_i + tau_j) . grad_i W_ij, tau = mu (J + J^T - 2/3 tr J I) from the
@@ -267,8 +269,7 @@ def stress_pair(dx, dy, dz, r2, Si, Sj, Ji, Jj, K, residual, renormalised, Li, k
     Vi, mui, Hi = Si[0], Si[9], Si[11]
     Vj, muj, Hj = Sj[0], Sj[9], Sj[11]
     r = math.sqrt(r2)
-    _, dw = kernel_w_dw_inv(kid, r, 2.0 / (Hi + Hj))
-    g0 = -dw / r
+    _, g0 = kernel_w_f_inv(kid, r, 2.0 / (Hi + Hj))
     G = g0 * (Vi * Vj)
     gx = G * dx
     gy = G * dy

@@ -7,6 +7,7 @@ traversal and, within a cell, by particle id: a row is the same sequence of part
 whatever the array order, so the per-particle sums of a pass are too (the basis of equal
 results for any number of MPI ranks).
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,43 +125,108 @@ class NeighbourList:
         return i, self.nbr[k].astype(np.int64), k
 
 
+@numba.njit(cache=True, inline="always")
+def _wrap(c, nc):
+    """c mod nc for -nc <= c < 2 nc (a cell index one reach past either side)."""
+    if c < 0:
+        return c + nc
+    if c >= nc:
+        return c - nc
+    return c
+
+
+@numba.njit(cache=True, inline="always")
+def _scan(p0, p1, i, xi, yi, zi, hi, x, Hs, bx, by, bz, order, out, fill, pos, limit, cnt):
+    """Candidates order[p0:p1] of particle i: (pos, cnt) after adding those within
+    max(Hs_i, Hs_j)."""
+    for p in range(p0, p1):
+        j = order[p]
+        if j == i:
+            continue
+        dx = minimum_image(x[j, 0] - xi, bx)
+        dy = minimum_image(x[j, 1] - yi, by)
+        dz = minimum_image(x[j, 2] - zi, bz)
+        h = max(hi, Hs[j])
+        # branch-free: a quarter of the candidates are inside, a branch on it would be
+        # mispredicted often; j goes to the next slot either way, kept only if inside
+        inside = np.int64(dx * dx + dy * dy + dz * dz < h * h)
+        if fill and pos < limit:
+            out[pos] = j
+            pos += inside
+        cnt += inside
+    return pos, cnt
+
+
+@numba.njit(cache=True, inline="always")
+def _gap(u, w, xi, tol):
+    """Distance from coordinate xi to the cell [u w, (u + 1) w] (unwrapped index u), less
+    tol (a particle's cell index is computed with rounding: the gap never overstates)."""
+    return max(0.0, u * w - xi - tol, xi - (u + 1) * w - tol)
+
+
 @loop
 def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fill,
                    capacity, counts):
-    n = counts.shape[0]     # rows: the first n particles (the others are only candidates)
+    """The rows of the first counts.shape[0] particles (the others are only candidates).
+    The cells of a row along the last dimension are consecutive in ``order`` (row-major
+    cell order): each (a, b) column of cells is one range of candidates (two where it wraps
+    around the box), in the order of the cell walk, trimmed to the cells that a sphere of
+    the largest radius max(Hs) reaches and skipped where the column lies beyond it: the
+    candidates left out are all farther, so the rows are those of the whole walk."""
+    n = counts.shape[0]
     bx, by, bz = box[0], box[1], box[2]
+    n0, n1, n2 = ncell[0], ncell[1], ncell[2]
+    wx, wy, wz = bx / n0, by / n1, bz / n2
+    tol = 1e-6 * min(wx, wy, wz)
+    hmax = 0.0
+    for k in range(Hs.shape[0]):
+        hmax = max(hmax, Hs[k])
+    hmax2 = hmax * hmax
     for i in prange(n):
         xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         hi = Hs[i]
-        c0 = min(int(xi / bx * ncell[0]), ncell[0] - 1)
-        c1 = min(int(yi / by * ncell[1]), ncell[1] - 1)
-        c2 = min(int(zi / bz * ncell[2]), ncell[2] - 1)
-        s0, k0, w0 = _cell_range(c0, reach, ncell[0])
-        s1, k1, w1 = _cell_range(c1, reach, ncell[1])
-        s2, k2, w2 = _cell_range(c2, reach, ncell[2])
+        c0 = min(int(xi / bx * n0), n0 - 1)
+        c1 = min(int(yi / by * n1), n1 - 1)
+        c2 = min(int(zi / bz * n2), n2 - 1)
+        s0, k0, w0 = _cell_range(c0, reach, n0)
+        s1, k1, w1 = _cell_range(c1, reach, n1)
+        s2, k2, w2 = _cell_range(c2, reach, n2)
         cnt = 0
         pos = offsets[i] if fill else 0
-        limit = pos + capacity
+        # the row's slots: capacity, or (exact rows: capacity 0) the first traversal's count
+        limit = pos + (capacity if capacity > 0 else counts[i])
         for a in range(k0):
-            ca = (s0 + a) % ncell[0] if w0 else a
+            gx = _gap(s0 + a, wx, xi, tol) if w0 else 0.0
+            ca = _wrap(s0 + a, n0) if w0 else a
             for b in range(k1):
-                cb = (s1 + b) % ncell[1] if w1 else b
-                for e in range(k2):
-                    ce = (s2 + e) % ncell[2] if w2 else e
-                    c = (ca * ncell[1] + cb) * ncell[2] + ce
-                    for p in range(cell_start[c], cell_start[c + 1]):
-                        j = order[p]
-                        if j == i:
-                            continue
-                        dx = minimum_image(x[j, 0] - xi, bx)
-                        dy = minimum_image(x[j, 1] - yi, by)
-                        dz = minimum_image(x[j, 2] - zi, bz)
-                        h = max(hi, Hs[j])
-                        if dx * dx + dy * dy + dz * dz < h * h:
-                            if fill and pos < limit:
-                                out[pos] = j
-                                pos += 1
-                            cnt += 1
+                gy = _gap(s1 + b, wy, yi, tol) if w1 else 0.0
+                r2 = hmax2 - gx * gx - gy * gy
+                if r2 <= 0.0:
+                    continue                         # the column lies beyond hmax
+                cb = _wrap(s1 + b, n1) if w1 else b
+                base = (ca * n1 + cb) * n2
+                lo, hi_, hi2 = 0, n2, 0              # cells [lo, hi_) and [0, hi2)
+                if w2:
+                    rz = math.sqrt(r2) + tol
+                    u0 = max(s2, int(math.floor((zi - rz) / wz)))
+                    u1 = min(s2 + k2, int(math.floor((zi + rz) / wz)) + 1)
+                    lo, hi_ = u0, u1
+                    if u0 < 0:
+                        lo, hi_, hi2 = u0 + n2, n2, max(u1, 0)
+                        if u1 < 0:
+                            lo, hi_, hi2 = u0 + n2, u1 + n2, 0
+                    elif u1 > n2:
+                        hi2 = u1 - n2
+                        hi_ = n2
+                        if u0 >= n2:
+                            lo, hi_, hi2 = u0 - n2, u1 - n2, 0
+                pos, cnt = _scan(cell_start[base + lo], cell_start[base + hi_], i, xi, yi,
+                                 zi, hi, x, Hs, bx, by, bz, order, out, fill, pos, limit,
+                                 cnt)
+                if hi2 > 0:
+                    pos, cnt = _scan(cell_start[base], cell_start[base + hi2], i, xi, yi,
+                                     zi, hi, x, Hs, bx, by, bz, order, out, fill, pos,
+                                     limit, cnt)
         counts[i] = cnt
 
 
@@ -188,8 +254,8 @@ def build_neighbour_list(x, Hs, box, ncell, reach, cell_start, order, capacity=0
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     nbr = np.empty(offsets[-1], dtype=np.int32)
-    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True,
-                   np.iinfo(np.int64).max // 4, counts)
+    _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, nbr, True, 0,
+                   counts)
     return NeighbourList(offsets[:-1], offsets[1:], nbr)
 
 

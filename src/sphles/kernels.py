@@ -102,27 +102,19 @@ def kernel_wq_f(kid, q):
     """(sigma w(q), -sigma w'(q) / q) for 0 < q: the kernel and its gradient factor, grad_i
     W_ij = -W'(r)/r x_ij (x_ij = x_j - x_i) needing -w'/q.  The Wendland kernels' w' carries
     the factor q, so their -w'/q is a polynomial (no division per pair, and finite at
-    q -> 0); the splines divide."""
+    q -> 0); the splines divide.  w is kernel_wq's (bit for bit)."""
+    w, dw = kernel_wq(kid, q)
     if q >= 1.0:
         return 0.0, 0.0
+    u = 1.0 - q
     if kid == WENDLAND_C4:
-        s = 495.0 / (32.0 * _PI)
-        u = 1.0 - q
         u5 = u * u * u * u * u
-        return s * u5 * u * (1.0 + 6.0 * q + (35.0 / 3.0) * q * q), \
-            s * (56.0 / 3.0) * (1.0 + 5.0 * q) * u5
+        return w, (495.0 / (32.0 * _PI)) * (56.0 / 3.0) * (1.0 + 5.0 * q) * u5
     if kid == WENDLAND_C2:
-        s = 21.0 / (2.0 * _PI)
-        u = 1.0 - q
-        u3 = u * u * u
-        return s * u3 * u * (1.0 + 4.0 * q), s * 20.0 * u3
+        return w, (21.0 / (2.0 * _PI)) * 20.0 * (u * u * u)
     if kid == WENDLAND_C6:
-        s = 1365.0 / (64.0 * _PI)
-        u = 1.0 - q
         u7 = u * u * u * u * u * u * u
-        return s * u7 * u * (1.0 + 8.0 * q + 25.0 * q * q + 32.0 * q * q * q), \
-            s * 22.0 * (1.0 + 7.0 * q + 16.0 * q * q) * u7
-    w, dw = kernel_wq(kid, q)
+        return w, (1365.0 / (64.0 * _PI)) * 22.0 * (1.0 + 7.0 * q + 16.0 * q * q) * u7
     return w, -dw / q
 
 

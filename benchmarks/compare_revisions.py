@@ -14,7 +14,9 @@ the per-step and per-pass ratios then see the same machine state, which matters 
 2-vCPU machines whose speed drifts by up to 1.6x between processes.  Both run their own
 default configuration, as ``sphles bench`` does (the Taylor-Green case of ``--n``).
 Printed: medians of
-the paired per-step ratios head/base and of each pass's.
+the paired per-step ratios head/base and of each pass's (a pass's over the steps that ran
+it: ``neighbours`` over those with a list build), and the ratio of the total times, which
+counts the list builds that the median step does not have.
 """
 import argparse
 import json
@@ -105,6 +107,10 @@ def main():
         print(f"{a.n}^3, {len(b)} steps each, alternated in one process: base {a.base} "
               f"median {statistics.median(b):.4f} s/step, head {statistics.median(h):.4f}; "
               f"head/base = {ratio:.3f} (median of paired ratios)")
+        # the median is a step without a neighbour-list build; the totals include them
+        print(f"  total time head/base = {sum(h) / sum(b):.3f} (list builds included: "
+              f"{sum(1 for x in ps['sphles_base'] if x.get('neighbours'))} steps of the base "
+              f"with one)")
         for k in sorted({k for d in ps["sphles"] for k in d}):
             pr = [y.get(k, 0.0) / x[k] for x, y in zip(ps["sphles_base"], ps["sphles"])
                   if x.get(k)]

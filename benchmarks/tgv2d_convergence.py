@@ -29,8 +29,8 @@ the run's densities.
     python benchmarks/tgv2d_convergence.py --methods delta_plus_sph --n 32 64 --reference compressible
     # delta+-SPH with every operator consistent: from the lattice the break-up excites a
     # sound wave that sets a floor from 64^2 on; from a jittered start (case.jitter=0.3) the
-    # error converges at order 2.6 / 2.3 / 1.7 from 32^2 to 64^2 to 100^2 to 128^2 (2.1 from
-    # 64^2 to 128^2; docs/results.md):
+    # error converges at order 2.6 / 2.3 / 1.7 / 2.0 from 32^2 to 64^2 to 100^2 to 128^2 to
+    # 200^2 (2.06 from 64^2 to 200^2; docs/results.md):
     python benchmarks/tgv2d_convergence.py --methods delta_plus_sph --n 32 64 100 \
         --reference compressible --modes --set scheme.shift_correction=true \
         'scheme.divergence="renormalised"' 'scheme.pressure_gradient="renormalised"' \

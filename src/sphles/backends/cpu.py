@@ -592,7 +592,7 @@ class CPUBackend(Backend):
         if not force and self.neighbours is not None:
             dmax = self._max(float(max_displacement(self.own("x"), self._x_built, self.box)))
             cap = self._R - 2.0 * dmax
-            if self._all(np.all(H * 1.02 < cap)):
+            if self._all(np.all(H * self.scheme.h_margin < cap)):
                 self._cap = cap.astype(H.dtype)
                 return
         skin = 1.0 + self.skin

@@ -1044,7 +1044,8 @@ class CUDABackend(Backend):
         """Keep the grid while max H + 2 d_max < R (every interacting pair is then found in
         the cells around the particle's build cell), else rebuild and re-sort."""
         dmax, hmax = (self._max(v) for v in self._upkeep_maxima())
-        if not force and self.grid is not None and hmax * 1.02 < self.R - 2.0 * dmax:
+        if not force and self.grid is not None and \
+                hmax * self.scheme.h_margin < self.R - 2.0 * dmax:
             self.h_cap = self.R - 2.0 * dmax
             return
         self._build(hmax * (1.0 + self.skin))

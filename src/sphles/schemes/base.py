@@ -121,6 +121,10 @@ class Scheme:
     #: (kernel, frame, Riemann solver, ...): backends compile the scheme's own loops with
     #: their values as compile-time constants (jit.source_variant).
     switches: tuple = ()
+    #: The room the neighbour list's keep-criterion leaves for H to grow before the next
+    #: check (H_i * margin + 2 d_max < R_i): 2 % for a scheme that solves for H every step
+    #: (WCMFM), none for one whose H is fixed (delta+-SPH): its list lasts 20 % longer
+    h_margin: float = 1.02
 
     def switch_values(self, params):
         """(("prm.<name>", value), ...) of :attr:`switches` for this parameter record: the

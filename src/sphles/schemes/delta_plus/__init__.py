@@ -7,7 +7,7 @@ from .scheme import FIELDS, PASSES, evaluate, initial_fields, make_params, step
 
 SCHEME = Scheme(name="delta_plus_sph", fields=FIELDS, passes=PASSES, make_params=make_params,
                 evaluate=evaluate, step=step, initial_fields=initial_fields,
-                start_volume="lattice",
+                start_volume="lattice", h_margin=1.0,
                 switches=("viscous_operator", "shift_correction", "pressure_gradient",
                           "divergence", "stress_divergence"),
                 doc="weakly compressible SPH with density diffusion and shifting (Sun et al. "

@@ -207,19 +207,16 @@ def _count_or_fill(x, Hs, box, ncell, reach, cell_start, order, offsets, out, fi
                 base = (ca * n1 + cb) * n2
                 lo, hi_, hi2 = 0, n2, 0              # cells [lo, hi_) and [0, hi2)
                 if w2:
+                    # unwrapped cells [u0, u1) with u0 < n2 and u1 >= 1 (the sphere holds
+                    # z_i) and u1 - u0 <= k2 < n2: at most one end wraps
                     rz = math.sqrt(r2) + tol
                     u0 = max(s2, int(math.floor((zi - rz) / wz)))
                     u1 = min(s2 + k2, int(math.floor((zi + rz) / wz)) + 1)
                     lo, hi_ = u0, u1
                     if u0 < 0:
-                        lo, hi_, hi2 = u0 + n2, n2, max(u1, 0)
-                        if u1 < 0:
-                            lo, hi_, hi2 = u0 + n2, u1 + n2, 0
+                        lo, hi_, hi2 = u0 + n2, n2, u1
                     elif u1 > n2:
-                        hi2 = u1 - n2
-                        hi_ = n2
-                        if u0 >= n2:
-                            lo, hi_, hi2 = u0 - n2, u1 - n2, 0
+                        hi_, hi2 = n2, u1 - n2
                 pos, cnt = _scan(cell_start[base + lo], cell_start[base + hi_], i, xi, yi,
                                  zi, hi, x, Hs, bx, by, bz, order, out, fill, pos, limit,
                                  cnt)

@@ -2,7 +2,10 @@
 
     python benchmarks/kernel_resources.py [--cc 9.0] [--json out.json] [--kernels forces ...]
 
-Each kernel of ``sphles.backends.cuda`` is lowered to PTX through NVVM (numba-cuda) for both
+Each kernel of ``sphles.backends.cuda`` (the engine's grid, gather, integrator and reduction
+kernels; the kernel of every pass of both schemes and of the SFS models' eddy-viscosity
+pass, each its shape's kernel stamped out for the pass) is lowered to PTX through NVVM
+(numba-cuda) for both
 precisions and assembled with ``ptxas -v`` (shipped by the ``[cuda]`` extra's
 nvidia-cuda-nvcc); printed per kernel and precision: registers per thread, spill stores and
 loads (bytes), the stack frame, and the float32 build's float64 and float32 arithmetic
@@ -10,10 +13,11 @@ instructions in the PTX (add/sub/mul/div/fma/sqrt/min/max/abs/neg/rcp/setp, conv
 excluded), so that a float32 build that computes in float64 shows.  The budget that
 tests/test_kernel_resources.py holds the kernels to is ``KERNEL_BUDGET`` there.
 
-A run compiles its kernels with its configuration's switches (kernel, frame, Riemann solver,
-viscous limiter and average: ``scheme.SWITCHES``) as constants; measured are the kernels of
-the default configuration, of the one ``--set`` names (``--set scheme.frame=eulerian``), or
-with ``--generic`` the kernels with every code path (no run compiles those).
+A run compiles its kernels with its configuration's switches (WCMFM: kernel, frame, Riemann
+solver, viscous limiter and average, ``SWITCHES`` of schemes/wcmfm/scheme.py; delta+-SPH:
+its operators) as constants; measured are the kernels of the default configuration, of the
+one ``--set`` names (``--set scheme.frame=eulerian``), or with ``--generic`` the kernels with
+every code path (no run compiles those).
 """
 from __future__ import annotations
 
@@ -77,35 +81,26 @@ def ptxas_resources(ptx, cc, ptxas):
             "stack": int(stack.group(1)) if stack else 0}
 
 
-def configuration_switches(overrides=()):
-    """The switch constants a run of the default configuration with ``overrides``
-    ("section.key=value" strings) compiles its WCMFM kernels with."""
-    from sphles import load_config
-    from sphles.schemes import get_scheme
-    sc = get_scheme("wcmfm")
-    return sc.switch_values(sc.make_params(load_config(None, list(overrides)), None))
-
-
-def delta_plus_params(overrides=()):
-    """delta+-SPH's parameter record (its switches compile into its kernels) of the
-    configuration with ``overrides``, where they make one for delta+-SPH, else of its
-    default configuration."""
+def scheme_params(method, overrides=()):
+    """(scheme, parameter record) of ``[scheme] method`` in the default configuration with
+    ``overrides`` where they make one for that method, else in its default configuration
+    (the switches of the record compile into the scheme's kernels)."""
     from sphles import load_config
     from sphles.config import ConfigError
     from sphles.schemes import get_scheme
-    dp = get_scheme("delta_plus_sph")
+    sc = get_scheme(method)
     try:
-        cfg = load_config(None, ['scheme.method="delta_plus_sph"'] + list(overrides))
+        cfg = load_config(None, [f'scheme.method="{method}"'] + list(overrides))
     except ConfigError:
-        cfg = load_config(None, ['scheme.method="delta_plus_sph"'])
-    return dp, dp.make_params(cfg, None)
+        cfg = load_config(None, [f'scheme.method="{method}"'])
+    return sc, sc.make_params(cfg, None)
 
 
-def compile_all(cc=(9, 0), names=None, models=("sigma",), switches=None, overrides=()):
-    """{(kernel, precision): PTX} for every kernel and the eddy-viscosity kernels of the
-    named SFS models; ``switches``: the configuration constants (None: those of the
-    default configuration; (): the generic kernels); delta+-SPH's kernels with the
-    switches of ``overrides`` (:func:`delta_plus_params`)."""
+def compile_all(cc=(9, 0), names=None, models=("sigma",), generic=False, overrides=()):
+    """{(kernel, precision): PTX} for the engine's kernels, every pass of both schemes
+    ('<scheme>.<pass>') and the eddy-viscosity pass of the named SFS models
+    ('eddy_viscosity[<function>]'); the schemes' switches those of the default
+    configuration with ``overrides`` (``generic``: none, every code path)."""
     os.environ["NUMBA_ENABLE_CUDASIM"] = "0"
     import numpy as np
     import numba.cuda.dispatcher as dispatcher
@@ -115,34 +110,37 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",), switches=None, overrid
 
     dispatcher.get_current_device = lambda: StandInDevice()
     from sphles.backends import cuda as cb
-    from sphles.sfs import get_model
-    if switches is None:
-        switches = configuration_switches()
+    from sphles.sfs import eddy_viscosity_pass, get_model
+    wc, prm = scheme_params("wcmfm", overrides)
+    dp, prm_dp = scheme_params("delta_plus_sph", overrides)
+    sw = () if generic else None
+    sfs = [eddy_viscosity_pass(get_model(m).function) for m in models]
+    def wanted(scheme, passes):
+        return [p for p in passes if not names or f"{scheme.name}.{p.name}" in names]
     out = {}
     for real in (np.float64, np.float32):
-        ptx = cb.compile_ptx_all(real, cc=cc, sfs_functions=[get_model(m).function
-                                                             for m in models], names=names,
-                                 switches=switches)
-        for k, p in ptx.items():
-            out[(k, np.dtype(real).name)] = p
-    # the generic passes of the second scheme (one kernel per pass: backends/cuda.py)
-    dp, prm = delta_plus_params(overrides)
-    for real in (np.float64, np.float32):
-        for k, p in cb.generic_pass_ptx(dp, prm, real, cc=cc).items():
-            if not names or k in names:
-                out[(k, np.dtype(real).name)] = p
+        prec = np.dtype(real).name
+        ptx = cb.compile_ptx_all(prm, real, cc=cc, names=names)
+        ptx.update(cb.pass_ptx(wanted(wc, wc.passes), wc, prm, real, cc=cc, switches=sw))
+        ptx.update(cb.pass_ptx(wanted(dp, dp.passes), dp, prm_dp, real, cc=cc, switches=sw))
+        for m, p in zip(models, sfs):
+            name = f"eddy_viscosity[{get_model(m).function.__name__}]"
+            if not names or name in names:
+                ptx.update(cb.pass_ptx([p], wc, prm, real, cc=cc, names={p.name: name},
+                                       switches=sw))
+        out.update({(k, prec): v for k, v in ptx.items()})
     return out
 
 
-def measure(cc=(9, 0), names=None, models=("sigma",), switches=None, overrides=()):
+def measure(cc=(9, 0), names=None, models=("sigma",), generic=False, overrides=()):
     """Rows {kernel, precision, registers, spill_stores, spill_loads, stack, f64_ops,
-    f32_ops} for every kernel and precision (``switches``, ``overrides``: see
+    f32_ops} for every kernel and precision (``generic``, ``overrides``: see
     :func:`compile_all`)."""
     ptxas = ptxas_path()
     if ptxas is None:
         raise RuntimeError("no ptxas: pip install -e '.[cuda]' (nvidia-cuda-nvcc ships it)")
     rows = []
-    for (k, prec), ptx in compile_all(cc, names, models, switches, overrides).items():
+    for (k, prec), ptx in compile_all(cc, names, models, generic, overrides).items():
         row = {"kernel": k, "precision": prec}
         row.update(ptxas_resources(ptx, cc, ptxas))
         row["f64_ops"], row["f32_ops"] = float_ops(ptx)
@@ -165,14 +163,14 @@ def main(argv=None):
     a = p.parse_args(argv)
     cc = tuple(int(c) for c in a.cc.split("."))
     models = ("sigma", "smagorinsky", "wale", "vreman") if a.all_models else ("sigma",)
-    switches = () if a.generic else configuration_switches(a.set)
-    rows = measure(cc, a.kernels, models, switches, a.set)
+    rows = measure(cc, a.kernels, models, a.generic, a.set)
     print(f"sm_{cc[0]}{cc[1]}: registers / spill stores+loads (bytes) / stack; "
           "float32 build: f64 and f32 ops in the PTX")
-    print("switches: " + (", ".join(f"{k} = {v}" for k, v in switches) or "none (generic)"))
-    dp, prm = delta_plus_params(a.set)
-    print("delta_plus_sph switches: " + ", ".join(f"{k} = {v}"
-                                                  for k, v in dp.switch_values(prm)))
+    for method in ("wcmfm", "delta_plus_sph"):
+        sc, prm = scheme_params(method, a.set)
+        sw = () if a.generic else sc.switch_values(prm)
+        print(f"{method} switches: " + (", ".join(f"{k} = {v}" for k, v in sw)
+                                        or "none (generic)"))
     print(f"{'kernel':28s} {'float64':>20s} {'float32':>20s} {'f32 build f64/f32 ops':>22s}")
     by = {(r["kernel"], r["precision"]): r for r in rows}
     for k in dict.fromkeys(r["kernel"] for r in rows):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from sphles import Simulation
-from sphles.backends import cpu
-from sphles.physics.geometry import FOUR_PI_3, face_area, mls_inverse
+from sphles.physics.geometry import FOUR_PI_3, face_area, mls_inverse, pair_face_area
+from sphles.physics.passes import separation
 
 
 def _sim(cfg_factory, *over):
@@ -52,12 +52,13 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
     G = rng.normal(size=(3, 3))
     rho = 1.0 + st.x @ g_rho
     v = np.ascontiguousarray(st.x @ G.T)
-    nl = sim.neighbours
-    B = np.zeros((st.n, 6)); kap = np.zeros(st.n); gr = np.zeros((st.n, 3))
-    gp = np.zeros((st.n, 3)); J = np.zeros((st.n, 9))
+    # the gradients pass as a run evaluates it, on the linear fields, with the limiters off
+    # (alpha_factor -> 0 and s = 1 leave every limiter factor at one)
+    be = sim.backend
+    be.upload({"rho": rho, "v": v})
     prm = sim.params._replace(c_s=5.0, alpha_factor=1e-12, s_v=1.0, s_p=1.0)
-    cpu.gradient_loop(st.x, sim.backend.box, nl.start, nl.end, nl.nbr, st.H, rho, v, prm,
-                      B, kap, gr, gp, J, np.zeros(st.n), np.ones(st.n))
+    be.run_pass("gradients", params=prm)
+    gr, gp, J = (be.to_host([k])[k] for k in ("grad_rho", "grad_p", "J"))
     inside = _interior(sim)
     assert inside.sum() > 20
     assert np.max(np.abs(gr[inside] - g_rho)) < 1e-12
@@ -66,10 +67,21 @@ def test_gradients_exact_for_linear_fields_on_jittered_lattice(cfg_factory):
 
 
 def _face_areas(sim):
+    """A_ij of every list entry, as the force pass evaluates it: for the ordered pair (a, b),
+    a < b, negated on b's side; zero where r >= max(H_i, H_j)."""
     st, f = sim.state, sim.fields
     nl = sim.neighbours
+    hinv = 1.0 / st.H
+    row, col, pos = nl.pairs()
     A = np.zeros((len(nl.nbr), 3))
-    cpu.face_areas(st.x, sim.backend.box, nl.start, nl.end, nl.nbr, st.H, f["vol"], f["B"], sim.kid, A)
+    for i, j, k in zip(row.tolist(), col.tolist(), pos.tolist()):
+        a, b = min(i, j), max(i, j)
+        dx, dy, dz, r2 = separation(st.x, a, b, sim.backend.box)
+        if r2 < max(st.H[a], st.H[b]) ** 2:
+            Aab = pair_face_area(sim.kid, dx, dy, dz, math.sqrt(r2), f["vol"][a], st.H[a],
+                                 hinv[a], tuple(f["B"][a]), f["vol"][b], st.H[b], hinv[b],
+                                 tuple(f["B"][b]))
+            A[k] = Aab if a == i else tuple(-c for c in Aab)
     return nl, A
 
 

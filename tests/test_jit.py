@@ -72,7 +72,7 @@ def _pair_args(frame, riemann, kid, visc_limit):
     B = (300.0, 2.0, -1.0, 280.0, 0.5, 310.0)
     dx, dy, dz = 0.05, -0.03, 0.02
     r = math.sqrt(dx * dx + dy * dy + dz * dz)
-    prm = SchemeParams(kid=kid, n_ngb=128.0, h_tol=0.2, h_max_iter=50, alpha_factor=1.0,
+    prm = SchemeParams(kid=kid, n_ngb=128.0, h_tol=0.2, alpha_factor=1.0,
                        s_v=1.0, s_p=1.0, psi1=0.5, psi2=0.25, p_cap_factor=1.0, rho_ref=1.0,
                        p_ref=6.25, c_s=5.0, eta=1e-2, visc_mode=1, visc_limit=visc_limit,
                        riemann=riemann, frame=frame, courant=0.4, filter_width=1.0,
@@ -111,7 +111,8 @@ def test_constants_reach_the_callees_they_are_passed_to():
     from sphles.physics import flux
     kid = KERNEL_IDS["cubic_spline"]
     real_variant(flux.pair_flux, numba.float64, (("prm.kid", kid),))
-    assert (kernel_w_dw_inv.py_func, "float64", (("kid", kid),)) in jit._VARIANTS
+    assert any(key[:3] == (kernel_w_dw_inv.py_func, "float64", (("kid", kid),))
+               for key in jit._VARIANTS)
 
 
 def test_a_specialised_parameter_must_not_be_assigned():
@@ -124,16 +125,17 @@ def test_a_specialised_parameter_must_not_be_assigned():
         source_variant(f, None, (("kid", 1),))
 
 
-def test_a_loop_is_specialised_on_the_switches_it_reads_only():
-    """The density loop reads prm.kid only (itself and through the functions it passes the
-    record to): the other switches are dropped from its variant; the force loop reaches all
-    five through force_pair."""
-    from sphles.backends.cpu import density_loop, force_loop
+def test_a_pass_is_specialised_on_the_switches_it_reads_only():
+    """The H solve's functions read prm.kid only (themselves and through the functions they
+    pass the record to), or none: the other switches are dropped from their variants; the
+    force pass's pair reaches all five through force_pair."""
     from sphles.jit import used_constants
+    from sphles.schemes.wcmfm import passes as P
     sw = (("prm.frame", 0), ("prm.kid", 3), ("prm.riemann", 0), ("prm.visc_limit", 2),
           ("prm.visc_mode", 1))
-    assert used_constants(density_loop.py_func, sw) == (("prm.kid", 3),)
-    assert used_constants(force_loop.py_func, sw) == sw
+    assert used_constants(P.density_init.py_func, sw) == (("prm.kid", 3),)
+    assert used_constants(P.density_step.py_func, sw) == ()
+    assert used_constants(P.forces_pair.py_func, sw) == sw
 
 
 def test_inlined_physics_functions_take_at_most_30_parameters_and_variants_keep_inlining():

@@ -13,32 +13,34 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Registers per thread (float64, float32) a kernel may use on sm_90.  Measured with
 #: numba-cuda 0.30 / NVVM of CUDA 12.9; budgets are the measured counts rounded up to a
-#: multiple of 8 (forces float32: 128, the limit for 4 blocks of 128 threads per SM).  A
-#: kernel that needs more is a decision to state in docs/performance.md, not a surprise.
+#: multiple of 8, none above the hand-written kernels before the one engine (cb4bd35:
+#: forces 236 / 128 there).  A kernel that needs more is a decision to state in
+#: docs/performance.md, not a surprise.  Pass kernels are '<scheme>.<pass>': their shape's
+#: kernel (backends/cuda.py: pass_kernel) stamped out for the pass.
 KERNEL_BUDGET = {
-    "forces": (240, 128),
-    "gradients": (144, 88),
+    "wcmfm.forces": (224, 120),
+    "wcmfm.gradients": (136, 80),
+    "wcmfm.density": (96, 64),
+    "wcmfm.mitigation": (200, 96),
+    "wcmfm.shifting": (72, 56),
+    "wcmfm.eulerian_predict": (48, 32),
+    "wcmfm.eulerian_correct": (48, 32),
     "summary": (128, 104),
-    "density": (96, 64),
     "count_pairs": (72, 56),
-    "mitigation": (224, 104),
-    "shifting": (80, 56),
     "upkeep_partials": (48, 40),
-    "eulerian_predict": (48, 32),
-    "eulerian_correct": (48, 32),
     "eddy_viscosity[sigma_viscosity]": (40, 32),
     "eddy_viscosity[wale_viscosity]": (64, 32),
     "eddy_viscosity[vreman_viscosity]": (48, 32),
-    # delta+-SPH's generic passes (backends/cuda.py: _make_pair_pass_kernel)
     "delta_plus_sph.renormalisation": (128, 80),
-    "delta_plus_sph.rates": (144, 64),
+    "delta_plus_sph.rates": (136, 64),
     "delta_plus_sph.volumes": (32, 24),
 }
-#: Budget of every kernel not listed (grid build, gathers, kicks).
+#: Budget of every kernel not listed (grid build, gathers, kicks, particle passes).
 DEFAULT_BUDGET = (40, 40)
 #: Kernels that walk neighbours: their float32 build must compute in float32.
-PAIR_KERNELS = ("density", "gradients", "forces", "count_pairs", "shifting", "mitigation",
-                "delta_plus_sph.renormalisation", "delta_plus_sph.rates")
+PAIR_KERNELS = ("wcmfm.density", "wcmfm.gradients", "wcmfm.forces", "count_pairs",
+                "wcmfm.shifting", "wcmfm.mitigation", "delta_plus_sph.renormalisation",
+                "delta_plus_sph.rates")
 #: Largest share of float64 arithmetic in a float32 pair kernel.
 MAX_F64_SHARE = 0.02
 
@@ -69,10 +71,15 @@ def resources(tmp_path_factory):
 
 
 def test_every_kernel_compiles_in_both_precisions(resources):
+    """The engine's kernels, every pass of both schemes and every built-in SFS model's
+    eddy-viscosity pass."""
     from sphles.backends.cuda import KERNELS
+    from sphles.schemes import METHODS, get_scheme
     names = {(row["kernel"], row["precision"]) for row in resources}
-    for k in list(KERNELS) + [f"eddy_viscosity[{m}_viscosity]"
-                              for m in ("sigma", "smagorinsky", "wale", "vreman")]:
+    passes = [f"{sc.name}.{p.name}" for sc in map(get_scheme, METHODS) for p in sc.passes]
+    assert "wcmfm.forces" in passes and "delta_plus_sph.rates" in passes
+    for k in list(KERNELS) + passes + [f"eddy_viscosity[{m}_viscosity]"
+                                       for m in ("sigma", "smagorinsky", "wale", "vreman")]:
         assert (k, "float64") in names and (k, "float32") in names, k
 
 

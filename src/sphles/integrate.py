@@ -20,7 +20,7 @@ from .cases import make_initial_state, particle_count
 from .config import Config, ConfigError
 from .parallel import threads_per_rank, world
 from .schemes import get_scheme, lattice_smoothing_length
-from .sfs import get_model
+from .sfs import eddy_viscosity_pass, get_model
 from .state import DTYPES, ParticleState
 
 #: Per-particle fields shown as ``Simulation.fields`` (the last evaluation's results).
@@ -62,8 +62,10 @@ class Simulation:
         self.sfs_model = get_model(cfg.sfs.model)
         self.params = scheme.make_params(cfg, self.sfs_model)
         self.kid = self.params.kid
-        sfs_fn = (None if self.sfs_model is None or cfg.sfs.filter_width == 0.0
-                  else self.sfs_model.function)
+        #: whether the eddy-viscosity pass runs (a model with a filter width)
+        self.sfs_active = self.sfs_model is not None and cfg.sfs.filter_width != 0.0
+        passes = scheme.passes + ((eddy_viscosity_pass(self.sfs_model.function),)
+                                  if self.sfs_active else ())
         H = st.H
         n_total = st.n if _n_total is None else int(_n_total)
         if not np.all(H > 0):
@@ -82,13 +84,13 @@ class Simulation:
             n_local = len(arrays["x"])
             self.backend = cls(
                 self.params, self.box, n_local, self.dtype, cfg.scheme.neighbour_skin,
-                sfs_function=sfs_fn, threads=threads_per_rank(cfg.run.threads, comm),
-                comm=comm, n_total=n_total, scheme=scheme)
+                scheme, passes, threads=threads_per_rank(cfg.run.threads, comm),
+                comm=comm, n_total=n_total)
         else:
             cls = backend_class(cfg.run.backend)
             self.backend = cls(self.params, self.box, st.n, self.dtype,
-                               cfg.scheme.neighbour_skin, sfs_function=sfs_fn,
-                               threads=cfg.run.threads, scheme=scheme)
+                               cfg.scheme.neighbour_skin, scheme, passes,
+                               threads=cfg.run.threads)
         self.backend.upload(arrays)
         self.t = float(t0)
         self.step_count = 0
@@ -215,11 +217,10 @@ class Simulation:
     def eddy_viscosity(self):
         """eta_SFS of the run's model (nothing without one: eta_SFS stays 0 from allocation),
         with a clear error where the model returns a non-finite or negative value."""
-        be = self.backend
-        if be.sfs_function is None:
+        if not self.sfs_active:
             return
-        be.eddy_viscosity()
-        problem = be.eddy_viscosity_problem()
+        self.backend.run_pass("eddy_viscosity")
+        problem = self.backend.first_invalid("eta_sfs")
         if problem is not None:
             pid, value = problem
             raise SimulationError(

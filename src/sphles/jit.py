@@ -81,7 +81,7 @@ CACHE = os.environ.get("SPHLES_JIT_CACHE", "1") != "0"
 FASTMATH = {"nsz", "arcp", "afn"}
 
 
-def physics(fn=None, *, inline="never"):
+def physics(fn=None, *, inline="never", cache=True):
     """Compile a pure physics function (scalars/tuples in, scalars/tuples out).
 
     ``inline="always"`` merges the function into its callers at numba's IR level (and in
@@ -89,9 +89,12 @@ def physics(fn=None, *, inline="never"):
     passes every tuple element through the stack (the pair flux: ~80 scalars per pair).
     numba cannot inline a call with more than 30 arguments (CPython >= 3.11 compiles such
     a call as f(*args), which numba's inliner refuses): an inlined function takes at most
-    30 parameters (pass the scheme's record, not its fields)."""
+    30 parameters (pass the scheme's record, not its fields).  ``cache=False``: never kept
+    in numba's on-disk cache (a function generated around a plugin's code, which the
+    cache directory's source hash does not cover)."""
     def wrap(f):
-        d = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy", inline=inline)(f)
+        d = numba.njit(cache=CACHE and cache, fastmath=FASTMATH, error_model="numpy",
+                       inline=inline)(f)
         _PHYSICS[f] = d
         return d
     return wrap(fn) if fn is not None else wrap
@@ -157,7 +160,10 @@ class _Variant(_ast.NodeTransformer):
 
     def _const(self, value, node):
         c = _ast.copy_location(_ast.Constant(value), node)
+        if isinstance(value, float):
+            c = self._cast(c)           # a real of the run's type
         c.sphles_specialised = True     # propagated into the callee it is passed to
+        c.sphles_value = value
         return c
 
     def _alias(self, name, consts):
@@ -171,7 +177,7 @@ class _Variant(_ast.NodeTransformer):
     def _passed(self, param, a):
         """Constants of the callee's parameter ``param`` given the argument node ``a``."""
         if getattr(a, "sphles_specialised", False):
-            return [(param, a.value)]
+            return [(param, a.sphles_value)]
         if isinstance(a, _ast.Name) and a.id in self.records and a.id in self.params:
             return [(f"{param}.{k}", v) for k, v in self.records[a.id].items()]
         return []
@@ -202,6 +208,8 @@ class _Variant(_ast.NodeTransformer):
         if isinstance(node.ctx, _ast.Load):
             if node.id in self.scalars and node.id in self.params:
                 return self._const(self.scalars[node.id], node)
+            if node.id in self.ns.get(SPECIALISED_GLOBALS, ()):
+                return self._const(self.ns[node.id], node)
             if _physics_callee(self.ns.get(node.id)):
                 return _ast.copy_location(_ast.Name(self._alias(node.id, ()), _ast.Load()),
                                           node)
@@ -218,6 +226,33 @@ class _Variant(_ast.NodeTransformer):
             if self.ns.get(v.id) is _math and node.attr in _MATH_FLOATS:
                 return self._cast(node)
         return self.generic_visit(node)
+
+
+def _source(fn):
+    """The source of ``fn``: its file's lines, or the text it was defined from
+    (:func:`define`)."""
+    text = getattr(fn, "_sphles_source", None)
+    return text if text is not None else _textwrap.dedent(_inspect.getsource(fn))
+
+
+def define(source, name, namespace, filename):
+    """The plain Python function ``name`` defined by the text ``source``, its globals
+    ``namespace`` (a copy is used), compiled under ``filename`` (the module that generates
+    it: numba's on-disk cache locates a function by its file); its source is kept, so that
+    :func:`source_variant` can make its precision and configuration variants.  Loops and
+    kernels stamped out per pass (backends) and per-model functions (sfs) are defined
+    this way."""
+    ns = dict(namespace)
+    exec(compile(source, filename, "exec"), ns)
+    fn = ns[name]
+    fn._sphles_source = source
+    return fn
+
+
+#: A generated function's global of this name lists the globals that its variants treat as
+#: specialised constants (propagated into the physics functions they are passed to, as a
+#: substituted parameter is): a stamped-out kernel's kernel id.
+SPECIALISED_GLOBALS = "_sphles_specialised_globals"
 
 
 def _physics_callee(value):
@@ -240,6 +275,11 @@ def _bound_arguments(call, callee):
             + [(kw.arg, kw.value) for kw in call.keywords])
 
 
+def _name_part(value):
+    """A constant as part of an identifier (1.5 -> 1p5, -2 -> m2)."""
+    return repr(value).replace(".", "p").replace("-", "m").replace("+", "")
+
+
 def source_variant(fn, real=None, consts=(), extra=None):
     """A plain Python function: ``fn`` recompiled from its source with float constants of
     type ``real`` (a numba type, e.g. ``numba.float32``; None or float64: as written), the
@@ -258,7 +298,7 @@ def source_variant(fn, real=None, consts=(), extra=None):
     consts = dict(consts)
     ns = _namespace(fn)
     ns.update(extra or {})
-    tree = _ast.parse(_textwrap.dedent(_inspect.getsource(fn)))
+    tree = _ast.parse(_source(fn))
     fdef = tree.body[0]
     a = fdef.args
     params = {p.arg for p in a.posonlyargs + a.args + a.kwonlyargs}
@@ -272,10 +312,13 @@ def source_variant(fn, real=None, consts=(), extra=None):
     tree = _ast.fix_missing_locations(_Variant(ns, real, consts, params).visit(tree))
     # a name of its own: numba's on-disk cache indexes a function by file and name
     fdef.name = f"{fdef.name}__{real or 'float64'}" + "".join(
-        f"__{k.replace('.', '_')}{v}" for k, v in sorted(consts.items()))
+        f"__{k.replace('.', '_')}{_name_part(v)}" for k, v in sorted(consts.items()))
     ns["_real_"] = real
-    exec(compile(tree, _inspect.getsourcefile(fn), "exec"), ns)
-    return ns[fdef.name]
+    exec(compile(tree, fn.__code__.co_filename, "exec"), ns)
+    out = ns[fdef.name]
+    if hasattr(fn, "_sphles_source"):
+        out._sphles_source = _ast.unparse(tree)
+    return out
 
 
 _RECORD_USES = {}
@@ -290,7 +333,7 @@ def record_uses(fn, record):
     _RECORD_USES[key] = set()               # a recursion sees nothing more
     ns = _namespace(fn)
     uses = set()
-    for node in _ast.walk(_ast.parse(_textwrap.dedent(_inspect.getsource(fn)))):
+    for node in _ast.walk(_ast.parse(_source(fn))):
         if (isinstance(node, _ast.Attribute) and isinstance(node.value, _ast.Name)
                 and node.value.id == record):
             uses.add(node.attr)
@@ -318,21 +361,24 @@ def used_constants(fn, consts):
     return tuple(sorted(out))
 
 
-def real_variant(fn, real, consts=()):
+def real_variant(fn, real, consts=(), inline=None):
     """The variant of a physics function or loop (a dispatcher) for particle data of numba
     type ``real`` and the configuration constants ``consts`` ((name, value) pairs, see
     :func:`source_variant`; those it never reads are dropped): ``fn`` itself for float64
-    without constants."""
+    without constants.  ``inline``: numba's inline option of the variant in place of
+    ``fn``'s ("always": merged into its caller, e.g. a particle pass's update into the
+    loop over particles that calls it once per particle)."""
     consts = used_constants(fn.py_func, consts)
-    if real == numba.float64 and not consts:
+    own = fn.targetoptions.get("inline", "never")
+    inline = own if inline is None else inline
+    if real == numba.float64 and not consts and inline == own:
         return fn
-    key = (fn.py_func, str(real), consts)
+    key = (fn.py_func, str(real), consts, inline)
     v = _VARIANTS.get(key)
     if v is None:
         # a loop's parallel flag, a physics function's inline option (jit.physics)
         v = numba.njit(cache=CACHE, fastmath=FASTMATH, error_model="numpy",
-                       parallel=bool(_LOOPS.get(fn.py_func)),
-                       inline=fn.targetoptions.get("inline", "never"))(
+                       parallel=bool(_LOOPS.get(fn.py_func)), inline=inline)(
             source_variant(fn.py_func, real, consts))
         _VARIANTS[key] = v
     return v

@@ -29,8 +29,10 @@ from typing import Callable
 
 import numpy as np
 
-from .jit import physics
+from .engine import PARTICLE, Pass
+from .jit import define, physics
 from .physics import sfs as _phys
+from .physics.passes import filter_width, row9
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,34 @@ def get_model(name: str) -> SFSModel | None:
     if name not in _MODELS:
         raise KeyError(f"unknown SFS model {name!r}; registered: {', '.join(_MODELS)}")
     return _MODELS[name]
+
+
+_EDDY_VISCOSITY_UPDATE = """
+def {name}(ins, outs, i, h, prm):
+    J, rho, H = ins
+    (eta,) = outs
+    eta[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width), prm.sfs_constant)
+"""
+_PASSES = {}
+
+
+def eddy_viscosity_pass(function) -> Pass:
+    """The PARTICLE pass 'eddy_viscosity' of a pointwise model ``function`` (a compiled
+    ``model(J, rho, delta, C)``): eta_SFS_i = model(J_i, rho_i, Delta_i, C), Delta_i = 2 f
+    H_i (paper eq. 4.4), for any scheme (reads J, rho, H; writes eta_sfs).  Its update
+    function is generated around the model (a global of its own build, not an argument, so
+    that numba's on-disk cache, which indexes a function by file and name, keeps it for
+    sphles' own models)."""
+    py = function.py_func
+    if py not in _PASSES:
+        name = f"eddy_viscosity__{py.__module__}__{py.__name__}".replace(".", "_")
+        own = py.__module__.startswith("sphles.")
+        update = physics(define(_EDDY_VISCOSITY_UPDATE.format(name=name), name,
+                                {"__name__": py.__module__, "model": function, "row9": row9,
+                                 "filter_width": filter_width}, __file__), cache=own)
+        _PASSES[py] = Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), shape=PARTICLE,
+                           update=update, timer="sfs")
+    return _PASSES[py]
 
 
 def load_plugin(module: str):

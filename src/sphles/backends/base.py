@@ -1,28 +1,35 @@
-"""What every backend offers the driver (``integrate.Simulation``).
+"""What every backend offers the driver (``integrate.Simulation``) and the schemes.
 
-A backend owns the particle fields of its scheme (``scheme.fields``) where it computes on them (host
-memory, a GPU) and runs the scheme's passes over them.  The driver only calls:
+A backend owns the particle fields of its scheme (``scheme.fields``) where it computes on
+them (host memory, a GPU) and runs the passes (:class:`sphles.engine.Pass`) over them, one
+loop per pass shape; it names no scheme and no pass.  The operations:
 
 - data: ``upload(arrays)``, ``to_host(names)`` (host copies for output), ``array_bytes()``;
-  eta_SFS is zero from allocation and written only by ``eddy_viscosity()`` (called only with
-  a model);
 - neighbour upkeep: ``update_neighbours(force)``, ``neighbour_state()`` /
   ``restore_neighbours(state)`` (for exact resume; a backend supplies ``_rebuild_at``);
-- passes: ``solve_density()``, ``volumes(mass)``, ``gradients(velocity)``,
-  ``eddy_viscosity()``, ``eddy_viscosity_problem()``, ``forces(velocity, mass, dt)``;
-- integrator: ``kick(h, out)``, ``drift(dt)``, ``eulerian_predict(dt)``,
-  ``eulerian_correct(dt)``;
-- generic passes (a pass with ``functions``, :class:`sphles.schemes.base.Pass`):
-  ``run_pass(name, velocity="v", mass="m")``; ``advance(out, base, rate=None, h=0)``
-  (out = base + rate h, or a copy of base);
-- reductions: ``summary()`` (sums, minima and maxima of ``schemes.SERIES_*``: the series row,
-  the time step and the state checks, without copying fields to the host).
+- passes: ``run_pass(name, velocity="v", mass="m", h=0.0, params=None)``: the pass ``name``
+  with its placeholders bound to the named velocity and mass fields, ``h`` the scalar a
+  particle pass takes (a kick's step), ``params`` a record in place of the run's (a force
+  pass's rates for a step dt); returns the failures of an iterated pass (0 otherwise);
+- integrator: ``kick(h, out)``, ``drift(dt)``, ``ale_drift(dt)`` (with v + du),
+  ``advance(out, base, rate=None, h=0)`` (out = base + rate h, or a copy of base),
+  ``scale(name, factor)``;
+- reductions: ``summary()`` (sums, minima and maxima of ``engine.SERIES_*``: the series row,
+  the time step and the state checks, without copying fields to the host) and
+  ``first_invalid(name)`` (the id and value of a particle whose field is negative or not
+  finite, or None).
+
+The fields every scheme declares alike (x, v, m, ids, H, acc, du, and the summary's inputs)
+are the only fields a backend reads by name: positions and ids for the neighbour search and
+the operand order of antisymmetric pairs, H for the search radius.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from ..schemes import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, get_scheme
+from ..engine import ITERATED, SERIES_MAXS, SERIES_MINS, SERIES_SUMS
 
 
 class NeighbourRadiusError(RuntimeError):
@@ -34,25 +41,38 @@ class NeighbourRadiusError(RuntimeError):
                          f"n_ngb")
 
 
+#: Tries of an iterated pass (the H solve), each after widening the neighbour search.
+ITERATED_TRIES = 8
+
+
 class Backend:
     name = "base"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, scheme=None):
-        #: the scheme whose fields the backend holds and whose passes it runs
-        self.scheme = scheme if scheme is not None else get_scheme("wcmfm")
+    def __init__(self, params, box, n, dtype, skin, scheme, passes=None):
+        #: the scheme whose fields the backend holds
+        self.scheme = scheme
+        #: the passes it runs by name: the scheme's, or those given (the scheme's with the
+        #: run's SFS model pass, integrate.Simulation)
+        self.passes = {p.name: p for p in (scheme.passes if passes is None else passes)}
         self.params = params
         self.box_array = np.asarray(box, dtype=np.float64)
         self.box = tuple(float(b) for b in self.box_array)
         self.n = int(n)
         self.dtype = dtype
         self.skin = float(skin)
-        self.sfs_function = sfs_function
         self.timings = {}
         self.pair_count = 0
         self.list_builds = 0
 
     def add_time(self, name, dt):
         self.timings[name] = self.timings.get(name, 0.0) + dt
+
+    def pass_named(self, name):
+        try:
+            return self.passes[name]
+        except KeyError:
+            raise KeyError(f"no pass {name!r} in this run; passes: "
+                           + ", ".join(self.passes)) from None
 
     def restore_neighbours(self, state):
         """Rebuild the neighbour structure exactly as the checkpoint's run built it (its
@@ -75,19 +95,44 @@ class Backend:
         out.update(zip(SERIES_MAXS, np.max(maxs, axis=0).tolist()))
         return out
 
-    def _pass_arrays(self, name, velocity, mass):
-        """(pass, ins, outs) of a generic pass: its reads and writes as tuples of this
-        backend's arrays (the placeholders bound to the evaluation's velocity and mass);
-        the ghosts of what it reads of neighbours refreshed first."""
-        p = self.scheme.pass_named(name)
-        self._refresh(name, velocity=velocity, mass=mass)
-        sub = {"velocity": velocity, "mass": mass}
-        return (p, tuple(self.f[sub.get(k, k)] for k in p.reads),
-                tuple(self.f[sub.get(k, k)] for k in p.writes))
-
     def neighbour_state(self):
         """What a checkpoint keeps of the neighbour structure (here: only the build count)."""
         return {"list_builds": self.list_builds}
+
+    # -- passes -----------------------------------------------------------------------------
+    def run_pass(self, name, velocity="v", mass="m", h=0.0, params=None):
+        """Run pass ``name`` (module docstring); an iterated pass is solved again with a
+        wider neighbour search while any rank has particles whose root find failed (at
+        most ITERATED_TRIES times), and returns how many failed in the end."""
+        p = self.pass_named(name)
+        tries = ITERATED_TRIES if p.shape == ITERATED else 1
+        for _ in range(tries):
+            self._refresh(name, velocity=velocity, mass=mass)
+            ins = tuple(self.f[k] for k in p.bound(p.reads, velocity, mass))
+            outs = tuple(self.f[k] for k in p.bound(p.writes, velocity, mass))
+            t0 = time.perf_counter()
+            bad = self._run(p, ins, outs, self._real(h), params)
+            self._synchronise()
+            self.add_time(p.label, time.perf_counter() - t0)
+            self._stale(name, velocity=velocity, mass=mass)
+            if p.shape != ITERATED:
+                return 0
+            bad = self._max(int(bad))        # any rank's failure makes all ranks retry
+            if bad == 0:
+                return 0
+            self._widen_search()
+        return int(bad)
+
+    def _run(self, p, ins, outs, h, params):
+        """The backend's loop of pass ``p`` (its failures, for an iterated pass)."""
+        raise NotImplementedError
+
+    def _real(self, value):
+        """A scalar loop argument in the run's precision."""
+        return float(value)
+
+    def _synchronise(self):
+        """Wait for the pass to finish (a device backend's launches are asynchronous)."""
 
     # -- hooks of a distributed run (one process: identities and no-ops) ----------------------
     def _max(self, value):

@@ -1,4 +1,5 @@
-"""CUDA backend (numba-cuda): the passes of the schemes (:mod:`sphles.schemes`) as GPU kernels.
+"""CUDA backend (numba-cuda): one kernel per pass shape of :mod:`sphles.engine`, stamped out
+per pass, over a cell grid on the device.
 
 - The state lives on the device between steps; the host sees the per-step reduction
   (``summary``: series.csv, dt, state checks) and full fields only for snapshots and
@@ -6,22 +7,24 @@
 - Neighbours come from a cell grid built on the device: cell key per particle (Morton rank
   of its cell), counting sort (atomic histogram, exclusive scan, scatter, then each cell's
   segment sorted by previous index so the order is deterministic), and the particles
-  themselves re-sorted into that order.  No neighbour list is stored: every pass walks the
-  (2 CELL_SPLIT + 1)^3 cells (of width >= R / CELL_SPLIT) around the particle's cell,
-  skipping those wholly beyond the search radius (visited_rank).  As on the CPU, the grid is kept
-  while max H + 2 d_max < R (d_max: largest displacement since the build), so it is rebuilt
-  only every few steps.
-- Gather form, one thread per particle, no atomics on floating-point data.  Each pair's flux
-  is evaluated with the particle of the lower id as 'a' (schemes.wcmfm.passes.force_pair), so the
-  two particles of a pair compute it bit for bit identically (FMA contraction by NVVM
-  included) and receive exact negatives.
+  themselves re-sorted into that order.  No neighbour list is stored: every pair kernel walks
+  the (2 CELL_SPLIT + 1)^3 cells (of width >= R / CELL_SPLIT) around the particle's cell,
+  skipping those wholly beyond the search radius (visited_rank).  As on the CPU, the grid is
+  kept while max H + 2 d_max < R (d_max: largest displacement since the build), so it is
+  rebuilt only every few steps.
+- Gather form, one thread per particle, no atomics on floating-point data.  An
+  antisymmetric pass evaluates each pair from both sides, with the particle of the lower id
+  as 'a' (engine: ``pair(..., Sa, Sb, ...)``), so the two particles of a pair compute it bit
+  for bit identically (FMA contraction by NVVM included) and each takes its share.
 - Kernels call the CPU-compiled physics functions; numba-cuda compiles them again as device
   functions.  Under the CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``) the kernels run as
   Python and call the CPU-compiled functions, so kernels unwrap the simulator's array
   proxies with :func:`raw` first.
 
-Every kernel's argument types are declared in :data:`KERNELS` (checked at each launch under
-the simulator, used to compile to PTX without a GPU in the tests).
+The grid, gather, integrator and reduction kernels' argument types are declared in
+:data:`KERNELS` (checked at each launch under the simulator, used to compile to PTX without a
+GPU in the tests); the pass kernels' types follow from the scheme's fields
+(:func:`pass_signature`).
 """
 from __future__ import annotations
 
@@ -33,24 +36,13 @@ import numpy as np
 from numba import cuda, types
 
 from .. import neighbours as nb
-from ..jit import physics, real_variant, source_variant, used_constants
+from ..engine import (ANTISYMMETRIC, CONVERGED, GATHER, ITERATE, ITERATED, PARTICLE,
+                      SERIES_MAXS, SERIES_MINS, SERIES_SUMS, accumulate, column_names,
+                      real_params, share_lines)
+from ..jit import SPECIALISED_GLOBALS, define, physics, source_variant, used_constants
 from ..physics.geometry import minimum_image
-from ..physics.mitigation import (SHIFT_CLOSURE, SHIFT_NONE, ale_drift_velocity,
-                                  closure_gradient, mitigation_pair, mitigation_state,
-                                  shift_init, shift_pair, shift_reference_weight_inv,
-                                  shift_velocity)
-from ..physics.passes import (conservative_kick, displacement_squared, drift, filter_width,
-                              interacts, kick, particle_timestep, row3, row9, separation,
-                              store_row1_row3, summary_terms)
-from ..schemes.wcmfm.passes import (H_CONVERGED, H_ITERATE, density_finish, density_init,
-                                    density_pair, eulerian_correct, eulerian_predict,
-                                    face_state, force_finish, force_pair, gradient_fields,
-                                    gradient_finish, gradient_init, gradient_pair,
-                                    particle_volume, store_forces, store_gradients)
-from ..physics.eos import sound_speed
-from ..physics.flux import FRAME_EULERIAN
-from ..schemes import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, real_params, with_step
-from ..schemes.wcmfm.scheme import SchemeParams, mass_exchange
+from ..physics.passes import (ale_drift_velocity, displacement_squared, drift, interacts, kick,
+                              particle_timestep, row3, row9, separation, summary_terms)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -283,40 +275,7 @@ def _k_upkeep_partials(x, x_built, H, box, partial):
         partial[cuda.blockIdx.x, 1] = sh[0]
 
 
-# -- kernels: passes -----------------------------------------------------------------------------
-def _k_density(x, H, ngb_factor, n_out, bad, cell_flat, rank, start, box, g, cull2, h_cap,
-               prm, owned):
-    x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
-    i = cuda.grid(1)
-    if i >= x.shape[0] or owned[i] == 0:
-        return
-    h = min(H[i], h_cap)
-    lo = 0.0
-    hi = -1.0
-    acc = (0.0, 0.0)
-    status = H_ITERATE
-    nv = visit_total(g)
-    for it in range(prm.h_max_iter):
-        acc = density_init(prm.kid, h)
-        hinv = 1.0 / h
-        for q in range(nv):
-            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-            if c < 0:
-                continue
-            for j in range(start[c], start[c + 1]):
-                if j != i:
-                    _, _, _, r2 = separation(x, i, j, box)
-                    acc = density_pair(acc, prm.kid, r2, h, hinv)
-        h, lo, hi, status = density_finish(acc, h, lo, hi, h_cap, prm.n_ngb, prm.h_tol,
-                                           ngb_factor[i])
-        if status != H_ITERATE:
-            break
-    H[i] = h
-    n_out[i] = acc[0]
-    if status != H_CONVERGED:
-        cuda.atomic.add(bad, 0, 1)
-
-
+# -- kernels: counts, integrator, reductions -----------------------------------------------
 def _k_count_pairs(x, H, cell_flat, rank, start, box, g, cull2, total, owned):
     """Ordered pairs with r_ij < max(H_i, H_j) (total[0]) and candidates looked at by the
     walk (total[1]): benchmark figures."""
@@ -340,191 +299,14 @@ def _k_count_pairs(x, H, cell_flat, rank, start, box, g, cull2, total, owned):
     cuda.atomic.add(total, 1, seen)
 
 
-def _k_volumes(m, n, H, rho, vol, h_inv):
+def _k_first_invalid(a, bad_index, owned):
+    """Smallest index of an owned particle whose value is negative or not finite (atomic
+    min)."""
     i = cuda.grid(1)
-    if i < m.shape[0]:
-        rho[i], vol[i], h_inv[i] = particle_volume(m[i], n[i], H[i])
-
-
-def _k_gradients(x, H, rho, v, cell_flat, rank, start, box, g, cull2, prm, B, kappa, grho,
-                 gp, J, fce, ngb_factor, owned):
-    x = raw(x); v = raw(v); rho = raw(rho); cell_flat = raw(cell_flat); rank = raw(rank)
-    start = raw(start); B = raw(B); kappa = raw(kappa); grho = raw(grho); gp = raw(gp)
-    J = raw(J); fce = raw(fce); ngb_factor = raw(ngb_factor)
-    i = cuda.grid(1)
-    if i >= x.shape[0] or owned[i] == 0:
-        return
-    hi = H[i]
-    hinv = 1.0 / hi
-    fi = gradient_fields(rho, v, i)
-    acc = gradient_init()
-    nv = visit_total(g)
-    for q in range(nv):
-        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-        if c < 0:
-            continue
-        for j in range(start[c], start[c + 1]):
-            if j != i:
-                dx, dy, dz, r2 = separation(x, i, j, box)
-                acc = gradient_pair(acc, prm.kid, dx, dy, dz, r2, hi, hinv, H[j], fi,
-                                    gradient_fields(rho, v, j))
-    out = gradient_finish(acc, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p, prm.rho_ref,
-                          prm.p_ref, prm.c_s, prm.gamma)
-    store_gradients(i, out, B, kappa, grho, gp, J, fce, ngb_factor)
-
-
-def _make_eddy_viscosity_kernel(model):
-    def _k_eddy_viscosity(J, rho, H, prm, out):
-        J = raw(J)
-        i = cuda.grid(1)
-        if i < rho.shape[0]:
-            out[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width),
-                           prm.sfs_constant)
-    return _k_eddy_viscosity
-
-
-def _k_eddy_viscosity_check(eta_sfs, bad_index, owned):
-    """Smallest index with a non-finite or negative eddy viscosity (atomic min)."""
-    i = cuda.grid(1)
-    if i < eta_sfs.shape[0] and owned[i] != 0:
-        e = eta_sfs[i]
+    if i < a.shape[0] and owned[i] != 0:
+        e = a[i]
         if not (math.isfinite(e) and e >= 0.0):
             cuda.atomic.min(bad_index, 0, i)
-
-
-def _k_forces(x, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce, cell_flat, rank,
-              start, box, g, cull2, prm, force, vsig, mdot, acc, closure, face_sum, owned):
-    x = raw(x); vol = raw(vol); H = raw(H); h_inv = raw(h_inv); rho = raw(rho); v = raw(v)
-    B = raw(B)
-    grho = raw(grho); gp = raw(gp); J = raw(J); eta_sfs = raw(eta_sfs); m = raw(m)
-    fce = raw(fce)
-    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
-    i = cuda.grid(1)
-    if i >= x.shape[0] or owned[i] == 0:
-        return
-    idi = ids[i]
-    hi = H[i]
-    fm = 0.0
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    aa = 0.0
-    vs = 2.0 * sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
-    nv = visit_total(g)
-    for q in range(nv):
-        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-        if c < 0:
-            continue
-        for j in range(start[c], start[c + 1]):
-            if j == i:
-                continue
-            dx, dy, dz, r2 = separation(x, i, j, box)
-            if not interacts(r2, hi, H[j]):
-                continue
-            # operands in id order, one call site (one inlined copy of the flux); the two
-            # states are loaded per pair by index (L1 hits for i), not kept in registers
-            if idi < ids[j]:
-                a, b, ex, ey, ez, sgn = i, j, dx, dy, dz, 1.0
-            else:
-                a, b, ex, ey, ez, sgn = j, i, -dx, -dy, -dz, -1.0
-            Sa = face_state(a, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
-                            prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
-            Sb = face_state(b, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
-                            prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
-            Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(ex, ey, ez, r2, Sa, Sb, prm)
-            fm += sgn * Fm
-            fx += sgn * Fx
-            fy += sgn * Fy
-            fz += sgn * Fz
-            ax += sgn * Ax
-            ay += sgn * Ay
-            az += sgn * Az
-            aa += A
-            vs = max(vs, w)
-    store_forces(i, fm, fx, fy, fz, vs, (ax, ay, az), aa, m, raw(force), raw(mdot), raw(vsig),
-                 raw(acc), raw(closure), raw(face_sum))
-
-
-def _k_shifting(x, H, h_inv, vol, face_sum, cell_flat, rank, start, box, g, cull2, prm, du,
-                owned):
-    """Pass 'shifting' (physics/mitigation.py): du_i of the law prm.shift_law."""
-    x = raw(x); H = raw(H); h_inv = raw(h_inv); vol = raw(vol); face_sum = raw(face_sum)
-    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start); du = raw(du)
-    i = cuda.grid(1)
-    if i >= x.shape[0] or owned[i] == 0:
-        return
-    if prm.shift_law == SHIFT_CLOSURE:
-        gs = closure_gradient(row3(face_sum, i), vol[i])
-    else:
-        hinv = h_inv[i]
-        wref = shift_reference_weight_inv(prm.kid, vol[i], hinv)
-        gs = shift_init()
-        nv = visit_total(g)
-        for q in range(nv):
-            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-            if c < 0:
-                continue
-            for j in range(start[c], start[c + 1]):
-                if j != i:
-                    dx, dy, dz, r2 = separation(x, i, j, box)
-                    gs = shift_pair(gs, prm.shift_law, prm.kid, dx, dy, dz, r2, hinv, vol[j],
-                                    wref)
-    du[i, 0], du[i, 1], du[i, 2] = shift_velocity(gs, H[i], prm.shift_coefficient,
-                                                        prm.shift_max)
-
-
-def _k_mitigation(x, ids, H, h_inv, vol, rho, v, B, grho, du, J, m, cell_flat, rank, start, box,
-                  g, cull2, prm, force, mdot, acc, owned):
-    """Pass 'mitigation' (physics/mitigation.py): the shifting and density-diffusion
-    exchange added to F_i and dm_i/dt; each pair in id order, i takes its side."""
-    x = raw(x); H = raw(H); h_inv = raw(h_inv); vol = raw(vol); rho = raw(rho); v = raw(v)
-    B = raw(B); grho = raw(grho); du = raw(du); J = raw(J); m = raw(m)
-    cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
-    force = raw(force); mdot = raw(mdot); acc = raw(acc)
-    i = cuda.grid(1)
-    if i >= x.shape[0] or owned[i] == 0:
-        return
-    idi = ids[i]
-    hi = H[i]
-    shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
-    ci = sound_speed(rho[i], prm.rho_ref, prm.c_s, prm.gamma)
-    fm = 0.0
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    nv = visit_total(g)
-    for q in range(nv):
-        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-        if c < 0:
-            continue
-        for j in range(start[c], start[c + 1]):
-            if j == i:
-                continue
-            dx, dy, dz, r2 = separation(x, i, j, box)
-            if not interacts(r2, hi, H[j]):
-                continue
-            if idi < ids[j]:
-                a, b, ex, ey, ez, sgn = i, j, dx, dy, dz, 1.0
-            else:
-                a, b, ex, ey, ez, sgn = j, i, -dx, -dy, -dz, -1.0
-            cs = max(ci, sound_speed(rho[j], prm.rho_ref, prm.c_s, prm.gamma))
-            dm, px, py, pz = mitigation_pair(
-                ex, ey, ez, r2, prm.kid, mitigation_state(a, vol, H, h_inv, rho, v, B, grho,
-                                                          du, J),
-                mitigation_state(b, vol, H, h_inv, rho, v, B, grho, du, J), shifting,
-                prm.density_diffusion, cs)
-            fm += sgn * dm
-            fx += sgn * px
-            fy += sgn * py
-            fz += sgn * pz
-    mdot[i] += fm
-    force[i, 0] += fx
-    force[i, 1] += fy
-    force[i, 2] += fz
-    acc[i, 0], acc[i, 1], acc[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2], m[i])
 
 
 def _k_ale_drift(x, v, du, dt, box):
@@ -533,14 +315,6 @@ def _k_ale_drift(x, v, du, dt, box):
     if i < x.shape[0]:
         x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
                                           dt, box)
-
-
-def _k_conservative_kick(m, v, F, mdot, h, m_out, v_out):
-    m = raw(m); v = raw(v); F = raw(F); mdot = raw(mdot); m_out = raw(m_out); v_out = raw(v_out)
-    i = cuda.grid(1)
-    if i < m.shape[0]:
-        store_row1_row3(i, conservative_kick(m[i], row3(v, i), row3(F, i), mdot[i], h), m_out,
-                        v_out)
 
 
 def _k_kick(v, a, h, out):
@@ -555,25 +329,6 @@ def _k_drift(x, v, dt, box):
     i = cuda.grid(1)
     if i < x.shape[0]:
         x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), dt, box)
-
-
-def _k_eulerian_predict(m, v, F, mdot, dt, m_pred, v_pred, m_half, P_half):
-    v = raw(v); F = raw(F)
-    i = cuda.grid(1)
-    if i < m.shape[0]:
-        mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], dt)
-        store_row1_row3(i, (mp, vp), raw(m_pred), raw(v_pred))
-        store_row1_row3(i, (mh, Ph), raw(m_half), raw(P_half))
-
-
-def _k_eulerian_correct(m_half, P_half, F, mdot, dt, m, v, a):
-    P_half = raw(P_half); F = raw(F)
-    i = cuda.grid(1)
-    if i < m.shape[0]:
-        mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], dt)
-        store_row1_row3(i, (mi, vi), raw(m), raw(v))
-        for c in range(3):
-            a[i, c] = ai[c]
 
 
 def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, sums, mins,
@@ -631,52 +386,6 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
             maxs[b, q] = sh[0, q]
 
 
-# -- generic passes of a scheme (schemes.base.Pass with functions) ---------------------------
-if SIMULATOR:
-    def raw_all(t):
-        """raw() of every array of a tuple argument (the simulator passes tuples as they
-        are: their device arrays unwrapped to the numpy arrays behind them)."""
-        return tuple(getattr(a, "_ary", a) for a in t)
-else:
-    @cuda.jit(device=True)
-    def raw_all(t):
-        return t
-
-
-def _make_pair_pass_kernel(init, pair, finish, kid):
-    """The gather kernel of a generic pair pass: one thread per particle, the cell walk of
-    every pass, the scheme's init / pair / finish; the kernel id a compile-time constant (as
-    on the CPU, backends/cpu.py: pair_pass_loop)."""
-    KID = int(kid)
-
-    def _k_pair_pass(x, cell_flat, rank, start, box, g, cull2, ins, outs, prm, owned):
-        x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
-        ins = raw_all(ins); outs = raw_all(outs)
-        i = cuda.grid(1)
-        if i >= x.shape[0] or owned[i] == 0:
-            return
-        acc = init(ins, i, prm)
-        for q in range(visit_total(g)):
-            c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
-            if c < 0:
-                continue
-            for j in range(start[c], start[c + 1]):
-                if j != i:
-                    dx, dy, dz, r2 = separation(x, i, j, box)
-                    acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
-        finish(acc, ins, outs, i, prm)
-    return _k_pair_pass
-
-
-def _make_particle_pass_kernel(finish):
-    def _k_particle_pass(ins, outs, prm, owned):
-        ins = raw_all(ins); outs = raw_all(outs)
-        i = cuda.grid(1)
-        if i < owned.shape[0] and owned[i] != 0:
-            finish(None, ins, outs, i, prm)
-    return _k_particle_pass
-
-
 def _k_advance(base, rate, h, out):
     """out = base + rate h (a 1-component field)."""
     i = cuda.grid(1)
@@ -690,46 +399,185 @@ def _k_copy1(src, dst):
         dst[i] = src[i]
 
 
-def compile_ptx_all(real=np.float64, cc=(9, 0), sfs_functions=(), names=None, switches=()):
-    """PTX of every kernel (or of those in ``names``) for particle data of type ``real``
-    and the configuration ``switches`` ((name, value) pairs of SchemeParams'
-    scheme.SWITCHES, the constants a run compiles its kernels with; none: the generic
-    kernels).  No GPU needed (nested device functions ask numba-cuda for the current
-    device, see tests/test_cuda.py).  Returns {name: ptx}."""
+# -- the kernels of the pass shapes (engine.SHAPES), stamped out per pass ---------------------
+if SIMULATOR:
+    def raw_all(t):
+        """raw() of every array of a tuple argument (the simulator passes tuples as they
+        are: their device arrays unwrapped to the numpy arrays behind them)."""
+        return tuple(getattr(a, "_ary", a) for a in t)
+else:
+    @cuda.jit(device=True)
+    def raw_all(t):
+        return t
+
+
+_WALK = """
+    for q in range(visit_total(g)):
+        c = visited_rank(q, x, i, cell_flat, rank, box, g, cull2)
+        if c < 0:
+            continue
+        for j in range(start[c], start[c + 1]):
+            if j == i:
+                continue
+            dx, dy, dz, r2 = separation(x, i, j, box)
+"""
+_PROLOGUE = """
+    x = raw(x); cell_flat = raw(cell_flat); rank = raw(rank); start = raw(start)
+    ins = raw_all(ins); outs = raw_all(outs)
+    i = cuda.grid(1)
+    if i >= x.shape[0] or owned[i] == 0:
+        return
+"""
+_GATHER_KERNEL = """
+def {name}(x, cell_flat, rank, start, box, g, cull2, ins, outs, prm, owned):
+{prologue}
+    acc = init(ins, i, prm)
+{walk}
+            acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
+    finish(acc, ins, outs, i, prm)
+"""
+_ITERATED_KERNEL = """
+def {name}(x, cell_flat, rank, start, box, g, cull2, cap, ins, outs, prm, owned, bad):
+{prologue}
+    s = guess(ins, i, cap, prm)
+    acc = init(ins, i, s, prm)
+    status = ITERATE
+    for it in range(ITERATIONS):
+        acc = init(ins, i, s, prm)
+{walk}
+                acc = pair(acc, ins, i, j, dx, dy, dz, r2, s, prm, KID)
+        s, status = step(acc, ins, i, s, cap, prm)
+        if status != ITERATE:
+            break
+    finish(acc, s, ins, outs, i, prm)
+    if status != CONVERGED:
+        cuda.atomic.add(bad, 0, 1)
+"""
+_ANTISYMMETRIC_KERNEL = """
+def {name}(x, cell_flat, rank, start, box, g, cull2, ids, support, ins, outs, prm, owned):
+{prologue}
+    support = raw(support)
+    idi = ids[i]
+    hi = support[i]
+    ({accs},) = init(ins, i, side(ins, i, prm), prm)
+{walk}
+            if not interacts(r2, hi, support[j]):
+                continue
+            # operands in id order, one call site (one inlined copy of the pair); the two
+            # sides are loaded per pair by index (L1 hits for i), not kept in registers
+            if idi < ids[j]:
+                a, b, ex, ey, ez, sg = i, j, dx, dy, dz, 1.0
+            else:
+                a, b, ex, ey, ez, sg = j, i, -dx, -dy, -dz, -1.0
+            share = pair(ex, ey, ez, r2, side(ins, a, prm), side(ins, b, prm), prm, KID)
+{add_own}
+    finish(({accs},), ins, outs, i, prm)
+"""
+# every particle, ghost copies included (their values are refreshed before any pass reads
+# them of neighbours): no load of ``owned`` per thread
+_PARTICLE_KERNEL = """
+def {name}(ins, outs, h, prm, n):
+    ins = raw_all(ins); outs = raw_all(outs)
+    i = cuda.grid(1)
+    if i < n:
+        update(ins, outs, i, h, prm)
+"""
+_PASS_KERNELS = {}
+
+
+def pass_kernel(p, kid):
+    """The kernel of pass ``p`` (a plain Python function, defined from its shape's template
+    with the pass's functions and the kernel id as constants; cached per pass and kid):
+    one thread per owned particle; the pair shapes walk the cells around it (the iterated
+    one once per root-find step)."""
+    key = (p.shape, p.functions, int(kid), p.mirror, p.maxima, p.iterations)
+    fn = _PASS_KERNELS.get(key)
+    if fn is None:
+        walk = _WALK
+        if p.shape == ITERATED:          # the walk inside the root-find loop
+            walk = "\n".join("    " + ln if ln else ln for ln in _WALK.split("\n"))
+        text = {GATHER: _GATHER_KERNEL, ITERATED: _ITERATED_KERNEL,
+                ANTISYMMETRIC: _ANTISYMMETRIC_KERNEL, PARTICLE: _PARTICLE_KERNEL}[p.shape]
+        text = text.replace("{prologue}", _PROLOGUE.strip("\n")).replace(
+            "{walk}", walk.strip("\n"))
+        if p.shape == ANTISYMMETRIC:
+            text = text.replace("{accs}", column_names("a", p.columns)).replace(
+                "{add_own}", share_lines(p, 12, "share", "sg", accumulate(p, "a")))
+        name = f"_k_{p.shape}_{p.name}_{len(_PASS_KERNELS)}"
+        ns = dict(globals(), KID=int(kid), ITERATIONS=int(p.iterations), ITERATE=ITERATE,
+                  CONVERGED=CONVERGED)
+        ns[SPECIALISED_GLOBALS] = ("KID",)      # the pass functions' kid: a constant
+        ns.update(zip(("guess", "side", "init", "pair", "step", "finish", "update"),
+                      (p.guess, p.side, p.init, p.pair, p.step, p.finish, p.update)))
+        fn = define(text.replace("{name}", name), name, ns, __file__)
+        _PASS_KERNELS[key] = fn
+    return fn
+
+
+def compile_ptx_all(params, real=np.float64, cc=(9, 0), names=None):
+    """PTX of every kernel of :data:`KERNELS` (or of those in ``names``) for particle data of
+    type ``real``, the reduction's record of type ``params``' (no GPU needed: nested device
+    functions ask numba-cuda for the current device, see tests/test_cuda.py).  Returns
+    {name: ptx}."""
     out = {}
+    prm = numba.typeof(real_params(params, np.dtype(real).type))
     for name, (fn, kinds) in KERNELS.items():
         if names and name not in names:
             continue
-        out[name], _ = cuda.compile_ptx(kernel_source(fn, real, switches),
-                                        signature(kinds, real), cc=cc)
-    for model in sfs_functions:
-        fn = kernel_source(_make_eddy_viscosity_kernel(model), real)
-        out[f"eddy_viscosity[{model.__name__}]"], _ = cuda.compile_ptx(
-            fn, signature(EDDY_VISCOSITY_KINDS, real), cc=cc)
+        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real, prm),
+                                        cc=cc)
+    return out
+
+
+def pass_signature(p, fields, params, real):
+    """Numba types of the arguments of pass ``p``'s kernel (:func:`pass_kernel`): ``fields``
+    maps a field name to its :class:`sphles.engine.Field` (``velocity`` and ``mass`` bound
+    to v and m)."""
+    kt = kind_types(real)
+    rec = numba.typeof(real_params(params, np.dtype(real).type))
+
+    def field_type(name):
+        fd = fields[{"velocity": "v", "mass": "m"}.get(name, name)]
+        if fd.kind == "int":
+            return kt["l1"]
+        return kt["r1"] if fd.components == 1 else kt["r2"]
+    ins = types.Tuple([field_type(k) for k in p.reads])
+    outs = types.Tuple([field_type(k) for k in p.writes])
+    walk = (kt["r2"], kt["i1"], kt["i1"], kt["i1"], kt["box"], kt["grid"], kt["f"])
+    return {GATHER: walk + (ins, outs, rec, kt["i1"]),
+            ITERATED: walk + (kt["f"], ins, outs, rec, kt["i1"], kt["l1"]),
+            ANTISYMMETRIC: walk + (kt["l1"], kt["r1"], ins, outs, rec, kt["i1"]),
+            PARTICLE: (ins, outs, kt["f"], rec, kt["n"])}[p.shape]
+
+
+def pass_ptx(passes, scheme, params, real=np.float64, cc=(9, 0), names=None, switches=None):
+    """PTX of the kernels of ``passes`` (a scheme's, or an SFS model's) with the fields of
+    ``scheme``, for particle data of type ``real`` and the parameter record ``params`` (no
+    GPU needed); ``switches``: the record's constants compiled in (None: those a run of
+    ``params`` compiles, ``scheme.switch_values``; (): none, the generic kernels).  Returns
+    {name: ptx} by ``names`` (pass -> kernel name; default '<scheme>.<pass>')."""
+    fields = {fd.name: fd for fd in scheme.fields}
+    if switches is None:
+        switches = scheme.switch_values(params)
+    out = {}
+    for p in passes:
+        name = (names or {}).get(p.name, f"{scheme.name}.{p.name}")
+        fn = kernel_source(pass_kernel(p, params.kid), real, switches)
+        out[name], _ = cuda.compile_ptx(fn, pass_signature(p, fields, params, real), cc=cc)
     return out
 
 
 # -- declared argument types ------------------------------------------------------------------
-def _prm_type(real=np.float64):
-    sample = SchemeParams(kid=0, n_ngb=1.0, h_tol=1.0, h_max_iter=1, alpha_factor=1.0, s_v=1.0,
-                          s_p=1.0, psi1=1.0, psi2=1.0, p_cap_factor=1.0, rho_ref=1.0,
-                          p_ref=1.0, c_s=1.0, eta=1.0,
-                          visc_mode=0, visc_limit=0, riemann=0, frame=0, courant=1.0,
-                          filter_width=1.0, sfs_constant=1.0, upwind_scale=1.0, upwind_switch=0,
-                          upwind_threshold=1.0, p_offset=0.0, gamma=1.0, dt_inv=1.0)
-    return numba.typeof(real_params(sample, np.dtype(real).type))
-
-
 def kind_types(real):
-    """Numba types of the argument kinds of :data:`KERNELS` for particle data of type
-    ``real`` (float64 or float32)."""
+    """Numba types of the argument kinds of :data:`KERNELS` (but the record, ``prm``: the
+    run's) for particle data of type ``real`` (float64 or float32)."""
     r = numba.from_dtype(np.dtype(real))
     return {
         "r1": types.Array(r, 1, "C"), "r2": types.Array(r, 2, "C"),
         "d2": types.Array(types.float64, 2, "C"),
         "i1": types.Array(types.int32, 1, "C"), "l1": types.Array(types.int64, 1, "C"),
         "box": types.UniTuple(r, 3), "grid": types.UniTuple(types.int64, 4),
-        "f": r, "n": types.int64, "prm": _prm_type(real),
+        "f": r, "n": types.int64,
     }
 
 
@@ -750,78 +598,22 @@ KERNELS = {
     "copy1_r": (_k_copy1, ("r1", "r1")),
     "advance": (_k_advance, ("r1", "r1", "f", "r1")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
-    "density": (_k_density, ("r2", "r1", "r1", "r1", "l1", "i1", "i1", "i1", "box", "grid",
-                             "f", "f", "prm", "i1")),
     "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "f", "l1",
                                      "i1")),
-    "volumes": (_k_volumes, ("r1", "r1", "r1", "r1", "r1", "r1")),
-    "gradients": (_k_gradients, ("r2", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
-                                 "f", "prm", "r2", "r1", "r2", "r2", "r2", "r1", "r1", "i1")),
-    "eddy_viscosity_check": (_k_eddy_viscosity_check, ("r1", "l1", "i1")),
-    "forces": (_k_forces, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2", "r2",
-                           "r1", "r1", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
-                           "r1", "r1", "r2", "r1", "r2", "i1")),
-    "shifting": (_k_shifting, ("r2", "r1", "r1", "r1", "r2", "i1", "i1", "i1", "box", "grid",
-                               "f", "prm", "r2", "i1")),
-    "mitigation": (_k_mitigation, ("r2", "l1", "r1", "r1", "r1", "r1", "r2", "r2", "r2", "r2",
-                                   "r2", "r1", "i1", "i1", "i1", "box", "grid", "f", "prm", "r2",
-                                   "r1", "r2", "i1")),
+    "first_invalid": (_k_first_invalid, ("r1", "l1", "i1")),
     "ale_drift": (_k_ale_drift, ("r2", "r2", "r2", "f", "box")),
-    "conservative_kick": (_k_conservative_kick, ("r1", "r2", "r2", "r1", "f", "r1", "r2")),
     "kick": (_k_kick, ("r2", "r2", "f", "r2")),
     "drift": (_k_drift, ("r2", "r2", "f", "box")),
-    "eulerian_predict": (_k_eulerian_predict, ("r1", "r2", "r2", "r1", "f", "r1", "r2", "r1",
-                                               "r2")),
-    "eulerian_correct": (_k_eulerian_correct, ("r1", "r2", "r2", "r1", "f", "r1", "r2",
-                                               "r2")),
     "summary": (_k_summary, ("r1", "r2", "r2", "r2", "r1", "r1", "r1", "r1", "r2", "r1", "r1",
                              "r1", "prm", "d2", "d2", "d2", "i1")),
 }
-#: Argument kinds of the eddy-viscosity kernel (one kernel per SFS model).
-EDDY_VISCOSITY_KINDS = ("r2", "r1", "r1", "prm", "r1")
 
 
-def signature(kinds, real, prm=None):
-    """Numba types of the argument kinds; ``prm`` the type of the run's parameter record
-    (default: WCMFM's)."""
+def signature(kinds, real, prm):
+    """Numba types of the argument kinds; ``prm`` the type of the run's parameter record."""
     t = kind_types(real)
-    if prm is not None:
-        t["prm"] = prm
+    t["prm"] = prm
     return tuple(t[k] for k in kinds)
-
-
-def generic_pass_ptx(scheme, params, real=np.float64, cc=(9, 0)):
-    """PTX of the generic pass kernels of ``scheme`` for particle data of type ``real`` and
-    the parameter record ``params`` (no GPU needed).  Returns {"<scheme>.<pass>": ptx}."""
-    kt = kind_types(real)
-    rec = numba.typeof(real_params(params, np.dtype(real).type))
-
-    def field_type(name):
-        if name in ("velocity",):
-            name = "v"
-        if name == "mass":
-            name = "m"
-        fd = scheme.field_named(name)
-        if fd.kind == "int":
-            return kt["l1"]
-        return kt["r1"] if fd.components == 1 else kt["r2"]
-
-    out = {}
-    for p in scheme.passes:
-        if p.functions is None:
-            continue
-        ins = types.Tuple([field_type(k) for k in p.reads])
-        outs = types.Tuple([field_type(k) for k in p.writes])
-        if p.pair:
-            fn = _make_pair_pass_kernel(*p.functions, params.kid)
-            sig = (kt["r2"], kt["i1"], kt["i1"], kt["i1"], kt["box"], kt["grid"], kt["f"], ins,
-                   outs, rec, kt["i1"])
-        else:
-            fn = _make_particle_pass_kernel(p.functions[2])
-            sig = (ins, outs, rec, kt["i1"])
-        out[f"{scheme.name}.{p.name}"], _ = cuda.compile_ptx(
-            kernel_source(fn, real, scheme.switch_values(params)), sig, cc=cc)
-    return out
 
 
 def kernel_source(fn, real, switches=()):
@@ -830,10 +622,10 @@ def kernel_source(fn, real, switches=()):
     so that a float32 build computes in float32; with ``switches`` ((name, value) pairs)
     the record's switches ``prm.<name>`` are compile-time constants of the kernel and of
     the physics functions they reach (jit.source_variant), for a kernel that reads the
-    record."""
+    record; a pass kernel's kernel id reaches its pass functions as a constant too."""
     t = numba.from_dtype(np.dtype(real))
     switches = used_constants(fn, switches)
-    if t == types.float64 and not switches:
+    if t == types.float64 and not switches and SPECIALISED_GLOBALS not in fn.__globals__:
         return fn
     return source_variant(fn, t, switches)
 
@@ -854,8 +646,8 @@ class CUDABackend(Backend):
 
     name = "cuda"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, scheme=None):
-        super().__init__(params, box, n, dtype, skin, sfs_function, scheme)
+    def __init__(self, params, box, n, dtype, skin, scheme, passes=None, threads=0):
+        super().__init__(params, box, n, dtype, skin, scheme, passes)
         # kernel arguments in the run's precision (kind_types): box, the record, scalars
         self.box = tuple(self._real(b) for b in self.box_array)
         self.kernel_params = real_params(params, self._real)
@@ -879,14 +671,9 @@ class CUDABackend(Backend):
         """Device arrays for n particles (fields at their declared initial values);
         ``owned``: 1 for this process's particles, 0 for ghost copies (distributed runs)."""
         self.n = int(n)
-        eulerian_only = {"m_half", "P_half"}
         self.f = {}
-        fields = self.scheme.fields
+        fields = self.scheme.allocated_fields(self.params)
         for fd in fields:
-            if fd.name in eulerian_only and self.params.frame != FRAME_EULERIAN:
-                continue
-            if fd.name == "m_pred" and not mass_exchange(self.params):
-                continue
             dt = np.int64 if fd.kind == "int" else self.dtype
             self.f[fd.name] = cuda.device_array(fd.shape(n), dtype=dt)
         # fields that may be read before they are written start from their declared value
@@ -905,33 +692,39 @@ class CUDABackend(Backend):
 
     # -- launching --------------------------------------------------------------------------
     def _kernel(self, name):
-        """The compiled kernel and its declared signature; compiled once per process for
-        each precision (and SFS model), on first use."""
-        model = self.sfs_function if name == "eddy_viscosity" else None
-        # the configuration's switches that the kernel reads are constants of its build
-        switches = () if model is not None else used_constants(
-            KERNELS[name][0], self.scheme.switch_values(self.params))
-        key = (name, np.dtype(self.dtype).str, model, type(self.params).__name__, switches)
+        """The compiled kernel of :data:`KERNELS` and its declared signature; compiled once
+        per process for each precision, on first use."""
+        key = (name, np.dtype(self.dtype).str, type(self.params).__name__)
         k = _COMPILED.get(key)
         if k is None:
-            if model is not None:
-                fn, kinds = _make_eddy_viscosity_kernel(model), EDDY_VISCOSITY_KINDS
-            else:
-                fn, kinds = KERNELS[name]
-            fn = kernel_source(fn, self.dtype, switches)
+            fn, kinds = KERNELS[name]
+            fn = kernel_source(fn, self.dtype)
             sig = signature(kinds, self.dtype, numba.typeof(self.kernel_params))
             if SIMULATOR:
                 kernel = cuda.jit(fn)
             else:
                 # on-disk cache for the module-level kernels (each process of a device check
-                # would otherwise compile them again); the per-model closure is not cached
+                # would otherwise compile them again)
                 try:
-                    kernel = cuda.jit(sig, cache=model is None)(fn)
+                    kernel = cuda.jit(sig, cache=True)(fn)
                 except Exception:           # a cache that cannot be written: compile anew
                     kernel = cuda.jit(sig)(fn)
             k = (kernel, sig)
             _COMPILED[key] = k
         return k
+
+    def _pass_kernel(self, p):
+        """The compiled kernel of pass ``p``: its shape's kernel (:func:`pass_kernel`) for
+        the run's precision, with the scheme's switches that it reads as compile-time
+        constants; compiled on first use (for the argument types it is launched with)."""
+        sw = self.scheme.switch_values(self.params)
+        key = ("pass", p.shape, p.functions, p.mirror, p.maxima, p.iterations,
+               np.dtype(self.dtype).str, type(self.params).__name__, int(self.params.kid), sw)
+        kernel = _COMPILED.get(key)
+        if kernel is None:
+            kernel = cuda.jit(kernel_source(pass_kernel(p, self.params.kid), self.dtype, sw))
+            _COMPILED[key] = kernel
+        return kernel
 
     def _launch(self, name, n, *args, threads=TPB, blocks=None):
         kernel, sig = self._kernel(name)
@@ -943,12 +736,6 @@ class CUDABackend(Backend):
         if blocks is None:
             blocks = max(1, (n + threads - 1) // threads)
         kernel[blocks, threads](*args)
-
-    def _timed(self, label, fn, *args):
-        t0 = time.perf_counter()
-        fn(*args)
-        cuda.synchronize()
-        self.add_time(label, time.perf_counter() - t0)
 
     # -- data ----------------------------------------------------------------------------------
     def upload(self, arrays):
@@ -1077,81 +864,45 @@ class CUDABackend(Backend):
         return (self.cell_flat, self._rank, self.start, self.box, self.grid,
                 self._real(cull * cull))
 
-    def solve_density(self):
-        for _ in range(8):
-            f = self.f
-            self._refresh("density")
+    def _widen_search(self):
+        """The grid rebuilt 25 % beyond its radius and the largest H (an iterated pass's
+        solution lay beyond its reach)."""
+        _, hmax = self._upkeep_maxima()
+        self._build(max(self.R, self._max(hmax)) * 1.25)
+
+    def _run(self, p, ins, outs, h, params):
+        prm = self.kernel_params if params is None else real_params(params, self._real)
+        launch = self._pass_kernel(p)[max(1, (self.n + TPB - 1) // TPB), TPB]
+        if p.shape == PARTICLE:
+            launch(ins, outs, h, prm, self.n)
+            return 0
+        if p.shape == GATHER:
+            launch(self.f["x"], *self._walk(), ins, outs, prm, self.owned)
+        elif p.shape == ANTISYMMETRIC:
+            launch(self.f["x"], *self._walk(), self.f["ids"], self.f[p.support], ins, outs,
+                   prm, self.owned)
+        else:
             self._flag.copy_to_device(np.zeros(1, np.int64))
-            self._timed("smoothing_length", self._launch, "density", self.n, f["x"], f["H"],
-                        f["ngb_factor"], f["n"], self._flag, *self._walk(), self._real(self.h_cap),
-                        self.kernel_params, self.owned)
-            bad = self._max(int(self._flag.copy_to_host()[0]))
-            self._stale("density")
-            if bad == 0:
-                return 0
-            _, hmax = self._upkeep_maxima()
-            self._build(max(self.R, self._max(hmax)) * 1.25)
-        return bad
+            launch(self.f["x"], *self._walk(), self._real(self.h_cap), ins, outs, prm,
+                   self.owned, self._flag)
+            return int(self._flag.copy_to_host()[0])
+        return 0
 
-    def volumes(self, mass):
-        f = self.f
-        self._launch("volumes", self.n, f[mass], f["n"], f["H"], f["rho"], f["vol"], f["h_inv"])
-        self._stale("volumes", mass=mass)
+    def _synchronise(self):
+        cuda.synchronize()
 
-    def gradients(self, velocity):
-        self._refresh("gradients", velocity=velocity)
-        f = self.f
-        self._timed("gradients", self._launch, "gradients", self.n, f["x"], f["H"], f["rho"],
-                    f[velocity], *self._walk(), self.kernel_params, f["B"], f["kappa"],
-                    f["grad_rho"],
-                    f["grad_p"], f["J"], f["fce"], f["ngb_factor"], self.owned)
-        self._stale("gradients", velocity=velocity)
+    def first_invalid(self, name):
+        return self._first_problem(self._local_first_invalid(name))
 
-    def eddy_viscosity(self):
-        f = self.f
-        self._timed("sfs", self._launch, "eddy_viscosity", self.n, f["J"], f["rho"], f["H"],
-                    self.kernel_params, f["eta_sfs"])
-        self._stale("eddy_viscosity")
-
-    def eddy_viscosity_problem(self):
-        return self._first_problem(self._local_eddy_viscosity_problem())
-
-    def _local_eddy_viscosity_problem(self):
+    def _local_first_invalid(self, name):
         self._flag.copy_to_device(np.array([self.n], np.int64))
-        self._launch("eddy_viscosity_check", self.n, self.f["eta_sfs"], self._flag, self.owned)
+        self._launch("first_invalid", self.n, self.f[name], self._flag, self.owned)
         i = int(self._flag.copy_to_host()[0])
         if i >= self.n:
             return None
         ids = self.f["ids"][i:i + 1].copy_to_host()
-        e = self.f["eta_sfs"][i:i + 1].copy_to_host()
+        e = self.f[name][i:i + 1].copy_to_host()
         return int(ids[0]), float(e[0])
-
-    def forces(self, velocity, mass, dt=0.0):
-        self._refresh("forces", velocity=velocity, mass=mass)
-        f = self.f
-        self._timed("forces", self._launch, "forces", self.n, f["x"], f["ids"], f["H"],
-                    f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["grad_p"],
-                    f["J"], f["eta_sfs"], f[mass], f["fce"], *self._walk(),
-                    real_params(with_step(self.params, float(dt)), self._real), f["force"],
-                    f["vsig"], f["mdot"], f["acc"], f["closure"], f["face_sum"], self.owned)
-        self._stale("forces", velocity=velocity, mass=mass)
-
-    def shifting(self):
-        self._refresh("shifting")
-        f = self.f
-        self._timed("shifting", self._launch, "shifting", self.n, f["x"], f["H"], f["h_inv"],
-                    f["vol"], f["face_sum"], *self._walk(), self.kernel_params, f["du"],
-                    self.owned)
-        self._stale("shifting")
-
-    def mitigation(self, velocity, mass):
-        self._refresh("mitigation", velocity=velocity, mass=mass)
-        f = self.f
-        self._timed("mitigation", self._launch, "mitigation", self.n, f["x"], f["ids"], f["H"],
-                    f["h_inv"], f["vol"], f["rho"], f[velocity], f["B"], f["grad_rho"], f["du"],
-                    f["J"], f[mass], *self._walk(), self.kernel_params, f["force"], f["mdot"],
-                    f["acc"], self.owned)
-        self._stale("mitigation", velocity=velocity, mass=mass)
 
     # -- integrator (ghost copies are advanced too, harmlessly: refreshed before read) -------
     def kick(self, h, out="v"):
@@ -1169,24 +920,6 @@ class CUDABackend(Backend):
         self._launch("ale_drift", self.n, f["x"], f["v"], f["du"], self._real(dt), self.box)
         self._stale(None, names=("x",))
 
-    def conservative_kick(self, h, out=("m", "v")):
-        f = self.f
-        self._launch("conservative_kick", self.n, f["m"], f["v"], f["force"], f["mdot"],
-                     self._real(h), f[out[0]], f[out[1]])
-        self._stale(None, names=out)
-
-    def eulerian_predict(self, dt):
-        f = self.f
-        self._launch("eulerian_predict", self.n, f["m"], f["v"], f["force"], f["mdot"],
-                     self._real(dt), f["m_pred"], f["v_pred"], f["m_half"], f["P_half"])
-        self._stale(None, names=("m_pred", "v_pred", "m_half", "P_half"))
-
-    def eulerian_correct(self, dt):
-        f = self.f
-        self._launch("eulerian_correct", self.n, f["m_half"], f["P_half"], f["force"],
-                     f["mdot"], self._real(dt), f["m"], f["v"], f["acc"])
-        self._stale(None, names=("m", "v", "acc"))
-
     def summary(self):
         return self.combine_summary(*self._summary_chunks())
 
@@ -1198,26 +931,6 @@ class CUDABackend(Backend):
                      self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
         return (self._sums.copy_to_host(), self._mins.copy_to_host(),
                 self._maxs.copy_to_host())
-
-    def run_pass(self, name, velocity="v", mass="m"):
-        """A generic pass of the scheme (schemes.base.Pass with ``functions``)."""
-        p, ins, outs = self._pass_arrays(name, velocity, mass)
-        prm = self.kernel_params
-        sw = self.scheme.switch_values(self.params)
-        key = ("pass", name, np.dtype(self.dtype).str, type(self.params).__name__,
-               int(self.params.kid), sw)
-        kernel = _COMPILED.get(key)
-        if kernel is None:
-            fn = (_make_pair_pass_kernel(*p.functions, self.params.kid) if p.pair
-                  else _make_particle_pass_kernel(p.functions[2]))
-            kernel = cuda.jit(kernel_source(fn, self.dtype, sw))
-            _COMPILED[key] = kernel
-        launch = kernel[max(1, (self.n + TPB - 1) // TPB), TPB]
-        if p.pair:
-            self._timed(name, launch, self.f["x"], *self._walk(), ins, outs, prm, self.owned)
-        else:
-            self._timed(name, launch, ins, outs, prm, self.owned)
-        self._stale(name, velocity=velocity, mass=mass)
 
     def advance(self, out, base, rate=None, h=0.0):
         """out = base + rate h, or a copy of base (1-component fields)."""

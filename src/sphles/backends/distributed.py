@@ -16,12 +16,12 @@ Each rank owns a contiguous range of the cells along the Morton curve of the nei
 4. the list is built over owned + ghost particles with rows for the owned ones, on the
    global grid, ordered within cells by id, so a row holds the same particles in the same
    order as on one process: the density and gradient sums are bit-for-bit those of a single
-   process.  The force pass evaluates a pair with a ghost on both ranks, with operands in id
-   order (bit-for-bit antisymmetric); its accumulation order differs from one process's, so
-   forces agree to round-off.
+   process.  An antisymmetric pass evaluates a pair with a ghost on both ranks, with operands
+   in id order (bit-for-bit antisymmetric); its accumulation order differs from one
+   process's, so its results agree to round-off.
 
 Before each pass the ghost copies of exactly the fields the pass reads of neighbours
-(``scheme.PASSES[...].neighbour_reads``) are refreshed if anything wrote them since their last
+(the pass's ``neighbour_reads``) are refreshed if anything wrote them since their last
 refresh; periodic images need nothing special (minimum-image separations on the global box).
 """
 from __future__ import annotations
@@ -32,7 +32,8 @@ import numpy as np
 
 from .. import neighbours as nb
 from .base import NeighbourRadiusError
-from .cpu import FORCE_CHUNKS, FORCE_COLUMNS, CPUBackend, morton_order
+from .cpu import CPUBackend, morton_order
+
 
 def migrated_fields(scheme):
     """Fields carried to a particle's new rank: all but those every evaluation recomputes."""
@@ -169,15 +170,10 @@ class HaloExchange:
         self._stale_names = {fd.name for fd in self.scheme.fields} - {"x", "ids"}
         return layout, moved, gx, gids, gR
 
-    @staticmethod
-    def _names(names, velocity, mass):
-        sub = {"velocity": velocity, "mass": mass}
-        return [sub.get(k, k) for k in names]
-
     def _refresh(self, pass_name, velocity="v", mass="m"):
         """Bring the ghosts' copies of what ``pass_name`` reads of neighbours up to date."""
-        names = [k for k in self._names(self.scheme.pass_named(pass_name).neighbour_reads,
-                                        velocity, mass)
+        p = self.pass_named(pass_name)
+        names = [k for k in p.bound(p.neighbour_reads, velocity, mass)
                  if k in self._stale_names]
         if not names:
             return
@@ -192,8 +188,8 @@ class HaloExchange:
 
     def _stale(self, pass_name, velocity="v", mass="m", names=()):
         if pass_name is not None:
-            names = tuple(names) + tuple(self._names(self.scheme.pass_named(pass_name).writes,
-                                                     velocity, mass))
+            p = self.pass_named(pass_name)
+            names = tuple(names) + p.bound(p.writes, velocity, mass)
         self._stale_names.update(names)
 
 
@@ -217,9 +213,9 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
 
     name = "cpu"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
-                 n_total=None, scheme=None):
-        CPUBackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads, scheme)
+    def __init__(self, params, box, n, dtype, skin, scheme, passes=None, threads=0, comm=None,
+                 n_total=None):
+        CPUBackend.__init__(self, params, box, n, dtype, skin, scheme, passes, threads)
         self._init_halo(comm, n_total)
         self.n_own = int(n)
         self.n = int(n_total)
@@ -258,8 +254,7 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
         f["ids"][o:] = gids
         self.f = f
         self.n_own = o
-        self._fbuf = np.zeros((FORCE_CHUNKS, o, FORCE_COLUMNS), self.dtype)
-        self._vbuf = np.zeros((FORCE_CHUNKS, o), self.dtype)
+        self._allocate_buffers(o)
         Rown = moved["R"].astype(self.dtype)
         self._build_list(Rown, np.concatenate([Rown, gR]), layout.hmax)
         self.add_time("neighbours", time.perf_counter() - t0)

@@ -37,10 +37,10 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
 
     name = "cuda"
 
-    def __init__(self, params, box, n, dtype, skin, sfs_function=None, threads=0, comm=None,
-                 n_total=None, scheme=None):
+    def __init__(self, params, box, n, dtype, skin, scheme, passes=None, threads=0, comm=None,
+                 n_total=None):
         select_device()
-        CUDABackend.__init__(self, params, box, n, dtype, skin, sfs_function, threads, scheme)
+        CUDABackend.__init__(self, params, box, n, dtype, skin, scheme, passes, threads)
         self._init_halo(comm, n_total)
         self.n_own = int(n)
         self._own_pos = np.arange(n)            # device row of each owned particle

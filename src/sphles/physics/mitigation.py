@@ -137,7 +137,7 @@ def closure_gradient(face_sum, vol):
     return (face_sum[0] * s, face_sum[1] * s, face_sum[2] * s)
 
 
-@physics
+@physics(inline="always")
 def mitigation_pair(dx, dy, dz, r2, kid, Sa, Sb, shifting, delta, c_s):
     """(dm, Fx, Fy, Fz) of particle a (the lower id) from the mitigation fluxes over its face
     with b; b receives the exact negatives.  Zero for r >= max(H_a, H_b).
@@ -208,9 +208,3 @@ def mitigation_state(i, vol, H, h_inv, rho, v, B, grho, du, J):
             (B[i, 0], B[i, 1], B[i, 2], B[i, 3], B[i, 4], B[i, 5]),
             (grho[i, 0], grho[i, 1], grho[i, 2]), (du[i, 0], du[i, 1], du[i, 2]),
             (J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5], J[i, 6], J[i, 7], J[i, 8]))
-
-
-@physics
-def ale_drift_velocity(v, du):
-    """w = v + du: the velocity a shifted particle drifts with."""
-    return (v[0] + du[0], v[1] + du[1], v[2] + du[2])

@@ -117,6 +117,12 @@ def drift(x, v, dt, box):
 
 
 @physics
+def ale_drift_velocity(v, du):
+    """w = v + du: the velocity a shifted particle drifts with (docs/method.md section 6c)."""
+    return (v[0] + du[0], v[1] + du[1], v[2] + du[2])
+
+
+@physics
 def conservative_kick(m, v, F, mdot, h):
     """A kick of m and P = m v by h: (m + dm/dt h, (m v + F h) / (m + dm/dt h)) (the
     Lagrangian frame with mass exchange, docs/method.md section 6c)."""

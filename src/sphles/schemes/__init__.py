@@ -10,8 +10,8 @@ take the fields and passes from it.
 """
 from importlib import import_module
 
-from .base import (SERIES_MAXS, SERIES_MINS, SERIES_SUMS, Field, Pass, Scheme,
-                   lattice_smoothing_length, real_params, with_step)
+from ..engine import SERIES_MAXS, SERIES_MINS, SERIES_SUMS, Field, Pass, real_params
+from .base import Scheme, lattice_smoothing_length
 
 #: method name -> module that defines ``SCHEME`` (relative to this package, so that a second
 #: copy of the package imported under another name, as compare_revisions.py --in-process
@@ -30,4 +30,4 @@ def get_scheme(method="wcmfm") -> Scheme:
 
 
 __all__ = ["Field", "Pass", "Scheme", "METHODS", "get_scheme", "SERIES_SUMS", "SERIES_MINS",
-           "SERIES_MAXS", "lattice_smoothing_length", "real_params", "with_step"]
+           "SERIES_MAXS", "lattice_smoothing_length", "real_params"]

@@ -2,7 +2,7 @@
 
 A scheme (``sphles.schemes.<name>``, docs/backends.md) declares
 
-- **fields** (:class:`Field`): name, components, role.  Allocation, re-sorting by cell,
+- **fields** (:class:`sphles.engine.Field`): name, components, role.  Allocation, re-sorting by cell,
   snapshots, checkpoints and MPI halos are derived from this table.  Roles:
 
   ``conserved``  evolved by the equations (x, v, m; rho where a scheme evolves it) or a
@@ -12,16 +12,17 @@ A scheme (``sphles.schemes.<name>``, docs/backends.md) declares
   ``derived``    recomputed by every evaluation;
   ``scratch``    temporaries of the integrator (predicted state), never written out.
 
-- **passes** (:class:`Pass`): what each reads and writes (and reads of neighbours: what a
-  distributed run refreshes in its ghosts before the pass).  A pass that carries its
-  ``functions`` (init, pair, finish) is run by every backend through one generic loop
-  (``run_pass``); the others have a loop of their own in each backend.
+- **passes** (:class:`sphles.engine.Pass`): what each reads and writes (and reads of
+  neighbours: what a distributed run refreshes in its ghosts before the pass), its shape
+  and the functions its loop calls; every backend runs every pass through its one loop of
+  that shape (``backend.run_pass``).
 
 - **parameters**: every constant of the passes in one typed record (a NamedTuple), bound once
   from the configuration and handed to the compiled loops as a single argument.
 
 - ``evaluate(sim, ...)`` and ``step(sim, dt)``: the order of passes and kicks, in terms of
-  the backend's operations (:mod:`sphles.backends.base`).
+  the backend's operations (:mod:`sphles.backends.base`): which passes run, in which
+  order, with which velocity and mass.
 
 Every scheme offers the fields the driver and the diagnostics read (x, v, m, ids, H, acc,
 rho, vol, J, eta_sfs, vsig, kappa, closure: the per-step summary's inputs).
@@ -35,22 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Field:
-    """One per-particle array: ``components`` columns (1: a flat array), ``kind`` 'real'
-    (the run's precision) or 'int'; ``snapshot`` the GADGET/GIZMO dataset name, if any."""
-    name: str
-    components: int
-    role: str
-    kind: str = "real"
-    snapshot: str | None = None
-    doc: str = ""
-    initial: float | None = None   # value at allocation (None: written before it is read)
-
-    def shape(self, n):
-        return (n,) if self.components == 1 else (n, self.components)
-
+from ..engine import Field
 
 #: Fields every scheme declares alike (the driver, the summary and the diagnostics read them).
 POSITION = Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)")
@@ -66,30 +52,6 @@ EDDY_VISCOSITY = Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initia
                        doc="eddy viscosity (never written without a model)")
 SIGNAL_VELOCITY = Field("vsig", 1, "derived", doc="largest pair signal velocity")
 PREDICTED_VELOCITY = Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation")
-
-
-@dataclass(frozen=True)
-class Pass:
-    """A loop over particles (and their neighbours): the fields it reads and writes.
-    ``velocity``/``mass`` placeholders mean the evaluation's velocity (v or v_pred) and
-    mass (m or m_pred).  ``neighbour_reads``: what the pair function reads of neighbour j,
-    i.e. what a distributed run refreshes in its ghost copies before the pass.
-
-    ``functions`` = (init, pair, finish) makes it a generic pass: the backend hands
-    ``reads`` (as a tuple of arrays, in that order) and ``writes`` (likewise) to
-
-    - a pair pass: ``acc = init(ins, i, prm)``; for every listed neighbour j
-      ``acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid)`` (x_j - x_i, minimum image;
-      kid the kernel id, a compile-time constant of the loop);
-      ``finish(acc, ins, outs, i, prm)``;
-    - a particle pass (``pair=False``): ``finish(None, ins, outs, i, prm)``.
-    """
-    name: str
-    reads: tuple
-    writes: tuple
-    pair: bool = True
-    neighbour_reads: tuple = ()
-    functions: tuple | None = None
 
 
 #: SPHLES_SPECIALISE=0: backends compile the generic loops and kernels, with the switches
@@ -117,10 +79,13 @@ class Scheme:
     #: or "lattice", V_box / N (a scheme whose initial_fields carries rho = m / (V_box / N))
     start_volume: str = "kernel"
     extra: dict = field(default_factory=dict)
-    #: Integer fields of the parameter record that select code paths of the pair functions
-    #: (kernel, frame, Riemann solver, ...): backends compile the scheme's own loops with
-    #: their values as compile-time constants (jit.source_variant).
+    #: Fields of the parameter record that select code paths of the pass functions
+    #: (kernel, frame, Riemann solver, the EOS exponent, ...): backends compile the
+    #: scheme's loops with their values as compile-time constants (jit.source_variant).
     switches: tuple = ()
+    #: (params) -> names of the fields a run with these parameters never touches (a device
+    #: backend leaves them unallocated)
+    unused_fields: Callable | None = None
     #: The room the neighbour list's keep-criterion leaves for H to grow before the next
     #: check (H_i * margin + 2 d_max < R_i): 2 % for a scheme that solves for H every step
     #: (WCMFM), none for one whose H is fixed (delta+-SPH): its list lasts 20 % longer
@@ -132,7 +97,7 @@ class Scheme:
         ``prm``."""
         if not SPECIALISE:
             return ()
-        return tuple((f"prm.{k}", int(getattr(params, k))) for k in self.switches)
+        return tuple((f"prm.{k}", _switch(getattr(params, k))) for k in self.switches)
 
     def field_named(self, name):
         return next(f for f in self.fields if f.name == name)
@@ -145,6 +110,11 @@ class Scheme:
 
     def pass_named(self, name):
         return next(p for p in self.passes if p.name == name)
+
+    def allocated_fields(self, params):
+        """The fields a run with these parameters uses."""
+        unused = self.unused_fields(params) if self.unused_fields is not None else ()
+        return tuple(f for f in self.fields if f.name not in unused)
 
     @property
     def sorted_fields(self):
@@ -164,28 +134,13 @@ class Scheme:
         return tuple(f for f in self.fields if f.snapshot is not None)
 
 
-def real_params(params, dtype):
-    """The record with every float field of type ``dtype`` (np.float32 for a float32 GPU
-    build, whose kernels must not meet a float64 constant)."""
-    return params._replace(**{k: dtype(v) for k, v in params._asdict().items()
-                              if isinstance(v, float)})
-
-
-def with_step(params, dt):
-    """The record for a force pass whose rates are for a step dt (dt <= 0: none yet)."""
-    return params._replace(dt_inv=1.0 / dt if dt > 0.0 else 0.0)
+def _switch(value):
+    """A switch's value as a compile-time constant: an int, or a float (the EOS exponent,
+    whose value 1 selects the linear EOS's branches)."""
+    return float(value) if isinstance(value, float) else int(value)
 
 
 def lattice_smoothing_length(box, n, n_ngb):
     """Initial guess for H: N_ngb particles of volume V_box/N in the sphere of radius H."""
     vol = float(np.prod(box)) / n
     return (3.0 * n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
-
-
-#: Columns of the per-step reduction (sums, then minima, then maxima) that feed
-#: series.csv and the state checks; see physics.passes.summary_terms.
-SERIES_SUMS = ("mass", "two_e_kin", "momentum_x", "momentum_y", "momentum_z",
-               "vol_vorticity2", "vol_sfs_dissipation", "non_finite", "internal_energy",
-               "volume")
-SERIES_MINS = ("rho_min", "h_min", "dt_min")
-SERIES_MAXS = ("rho_max", "speed_max", "kappa_max", "h_max", "closure_max")

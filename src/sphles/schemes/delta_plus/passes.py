@@ -30,8 +30,8 @@ Here h = H/2 (the support of Wendland C4 is 2h in the delta-SPH literature) and 
 Each particle gathers its own side of every pair; the momentum exchange is antisymmetric bit
 for bit all the same (delta_plus_pair), so momentum is conserved to round-off.
 
-Generic passes (:class:`sphles.schemes.base.Pass`): ``ins`` and ``outs`` are the tuples of
-the pass's ``reads`` and ``writes`` arrays, in that order.
+The passes' functions in the form of their shapes (:mod:`sphles.engine`): ``ins`` and
+``outs`` are the tuples of the pass's ``reads`` and ``writes`` arrays, in that order.
 """
 import math
 
@@ -61,7 +61,7 @@ OPERATORS = {"auto": OPERATOR_SPH, "sph": OPERATOR_SPH, "renormalised": OPERATOR
 
 # -- volumes: V_i = m_i / rho_i --------------------------------------------------------------
 @physics
-def volumes_finish(acc, ins, outs, i, prm):
+def volumes_update(ins, outs, i, h, prm):
     """V_i = m_i / rho_i and 1/H_i (reads m, rho, H; writes vol, h_inv)."""
     m, rho, H = ins
     vol, h_inv = outs

@@ -12,12 +12,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...engine import PARTICLE, Pass
 from ...kernels import kernel_id
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
-                    SIGNAL_VELOCITY, VELOCITY, Field, Pass, lattice_smoothing_length)
+                    SIGNAL_VELOCITY, VELOCITY, Field, lattice_smoothing_length)
 from .passes import (OPERATORS, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
                      rates_init, rates_pair, renormalisation_finish, renormalisation_init,
-                     renormalisation_pair, volumes_finish)
+                     renormalisation_pair, volumes_update)
 
 FIELDS = (
     POSITION,
@@ -53,16 +54,13 @@ FIELDS = (
 _RENORM_READS = ("x", "H", "h_inv", "vol", "rho", "velocity")
 _RATES_READS = ("x", "ids", "H", "vol", "rho", "velocity", "grad_rho", "eta_sfs", "m", "J")
 PASSES = (
-    Pass("volumes", ("m", "rho", "H"), ("vol", "h_inv"), pair=False,
-         functions=(None, None, volumes_finish)),
+    Pass("volumes", ("m", "rho", "H"), ("vol", "h_inv"), shape=PARTICLE,
+         update=volumes_update),
     Pass("renormalisation", _RENORM_READS, ("grad_rho", "J", "kappa", "du", "closure", "L"),
-         neighbour_reads=("x", "vol", "rho", "velocity"),
-         functions=(renormalisation_init, renormalisation_pair, renormalisation_finish)),
-    Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
+         neighbour_reads=("x", "vol", "rho", "velocity"), init=renormalisation_init,
+         pair=renormalisation_pair, finish=renormalisation_finish),
     Pass("rates", _RATES_READS + ("du", "L"), ("drho", "force", "acc", "vsig"),
-         neighbour_reads=_RATES_READS,
-         functions=(rates_init, rates_pair, rates_finish)),
-    Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
+         neighbour_reads=_RATES_READS, init=rates_init, pair=rates_pair, finish=rates_finish),
 )
 
 #: A of du = -A U_ref H g.  Sun et al. (2017)'s CFL Ma (2h)^2 per step of CFL h / c_0 reads

@@ -6,6 +6,7 @@ Equations: docs/method.md sections 1-6 (Hopkins 2015; Okraschevski et al. 2026, 
 """
 import math
 
+from ...engine import CONVERGED, ITERATE
 from ...jit import physics
 from ...kernels import kernel_w_dh, kernel_w_dh_inv, kernel_w_inv
 from ...physics.eos import barotropic_pressure, sound_speed
@@ -14,22 +15,27 @@ from ...physics.geometry import (effective_neighbour_number, face_closure_error,
                                  mls_inverse, neighbour_factor, smoothing_length_update)
 from ...physics.gradients import (gradient_limiter_factor, limiter_allowance, limiter_alpha,
                                   norm3, positivity_factor)
-from ...physics.passes import row3, row6, row9
+from ...physics.mitigation import (SHIFT_NONE, closure_gradient, mitigation_state, shift_init,
+                                   shift_pair, shift_reference_weight_inv, shift_velocity)
+from ...physics.mitigation import mitigation_pair as mitigation_exchange
+from ...physics.passes import conservative_kick, row3, row6, row9, store_row1_row3
 
 
-# -- density: the H solve (docs/method.md section 1) -----------------------------------------
-#: Status of :func:`density_finish`.
-H_ITERATE, H_CONVERGED, H_CAPPED = 0, 1, 2
+# -- density: the H solve (docs/method.md section 1), an ITERATED pass ----------------------
+#: Status of :func:`h_solve_step` (engine.ITERATE, engine.CONVERGED; capped: failed).
+H_ITERATE, H_CONVERGED, H_CAPPED = ITERATE, CONVERGED, 2
+#: Newton steps of the H solve before it counts as failed
+H_MAX_ITERATIONS = 50
 
 
 @physics
-def density_init(kid, h):
+def number_density_self(kid, h):
     """The self term of n_i = sum_j W(r_ij, H_i) and of dn_i/dH_i."""
     return kernel_w_dh(kid, 0.0, h)
 
 
 @physics
-def density_pair(acc, kid, r2, h, hinv):
+def number_density_add(acc, kid, r2, h, hinv):
     """Add neighbour j at squared distance r2 to (n_i, dn_i/dH_i); hinv = 1/h."""
     if r2 < h * h:
         w, dw = kernel_w_dh_inv(kid, math.sqrt(r2), hinv)
@@ -38,7 +44,7 @@ def density_pair(acc, kid, r2, h, hinv):
 
 
 @physics
-def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
+def h_solve_step(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
     """One iteration of the H solve (4 pi/3) H^3 n = factor N_ngb: (H_next, lo, hi, status);
     factor is the particle's ngb_factor (the tolerance scales with it).
 
@@ -60,11 +66,55 @@ def density_finish(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
     return hn, lo, hi, H_ITERATE
 
 
+# the pass (reads x, H, ngb_factor; writes H, n): the iterate s = (H, lo, hi, 1/H) of the
+# bracketed Newton solve, the accumulator (n_i, dn_i/dH_i)
+@physics(inline="always")
+def density_guess(ins, i, cap, prm):
+    """The last H, within the neighbour search's reach."""
+    x, H, ngb_factor = ins
+    h = min(H[i], cap)
+    return h, 0.0, -1.0, 1.0 / h
+
+
+@physics(inline="always")
+def density_init(ins, i, s, prm):
+    return number_density_self(prm.kid, s[0])
+
+
+@physics(inline="always")
+def density_pair(acc, ins, i, j, dx, dy, dz, r2, s, prm, kid):
+    return number_density_add(acc, kid, r2, s[0], s[3])
+
+
+@physics(inline="always")
+def density_step(acc, ins, i, s, cap, prm):
+    x, H, ngb_factor = ins
+    h, lo, hi, status = h_solve_step(acc, s[0], s[1], s[2], cap, prm.n_ngb, prm.h_tol,
+                                     ngb_factor[i])
+    return (h, lo, hi, 1.0 / h), status
+
+
+@physics(inline="always")
+def density_finish(acc, s, ins, outs, i, prm):
+    H, n = outs
+    H[i] = s[0]
+    n[i] = acc[0]
+
+
+# -- volumes (a PARTICLE pass) ------------------------------------------------------------------
 @physics
 def particle_volume(m, n, H):
     """rho_i = m_i n_i, V_i = 1/n_i (docs/method.md section 1) and 1/H_i (the pair loops'
     kernel evaluations multiply by it instead of dividing by H per pair)."""
     return m * n, 1.0 / n, 1.0 / H
+
+
+@physics(inline="always")
+def volumes_update(ins, outs, i, h, prm):
+    """Reads mass, n, H; writes rho, vol, h_inv."""
+    m, n, H = ins
+    rho, vol, h_inv = outs
+    rho[i], vol[i], h_inv[i] = particle_volume(m[i], n[i], H[i])
 
 
 # -- gradients (docs/method.md sections 2-3) -------------------------------------------------
@@ -260,3 +310,175 @@ def eulerian_correct(m_half, P_half, F, mdot, dt):
     return m, v, (F[0] / m, F[1] / m, F[2] / m)
 
 
+
+
+# -- the gradients pass (GATHER): reads x, H, rho, velocity ----------------------------------
+# the accumulator carries gradient_init's sums and i's H, 1/H and fields
+@physics(inline="always")
+def gradients_init(ins, i, prm):
+    x, H, rho, v = ins
+    hi = H[i]
+    return gradient_init(), hi, 1.0 / hi, gradient_fields(rho, v, i)
+
+
+@physics(inline="always")
+def gradients_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
+    x, H, rho, v = ins
+    a, hi, hinv, fi = acc
+    return (gradient_pair(a, kid, dx, dy, dz, r2, hi, hinv, H[j], fi,
+                          gradient_fields(rho, v, j)), hi, hinv, fi)
+
+
+@physics(inline="always")
+def gradients_finish(acc, ins, outs, i, prm):
+    """Writes B, kappa, grad_rho, grad_p, J, fce, ngb_factor."""
+    x, H, rho, v = ins
+    B, kappa, grho, gp, J, fce, ngb_factor = outs
+    a, hi, hinv, fi = acc
+    store_gradients(i, gradient_finish(a, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p,
+                                       prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma),
+                    B, kappa, grho, gp, J, fce, ngb_factor)
+
+
+# -- the forces pass (ANTISYMMETRIC): reads x, ids, H, h_inv, vol, rho, velocity, B,
+# grad_rho, grad_p, J, eta_sfs, mass, fce; a's share: F (3), dm/dt, A_ab (3), |A_ab| (sums)
+# and v_sig (a maximum); b's the negatives but for |A| and v_sig
+FORCE_MIRROR = "-------++"
+
+
+@physics(inline="always")
+def forces_side(ins, k, prm):
+    x, ids, H, h_inv, vol, rho, v, B, grho, gp, J, eta_sfs, m, fce = ins
+    return face_state(k, vol, H, h_inv, rho, v, m, fce, B, grho, gp, J, eta_sfs,
+                      prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
+
+
+@physics(inline="always")
+def forces_init(ins, i, Si, prm):
+    """Zeros; v_sig = 2 c_i (a particle without neighbours)."""
+    z = 0.0
+    return z, z, z, z, z, z, z, z, 2.0 * Si[0][9]
+
+
+@physics(inline="always")
+def forces_pair(dx, dy, dz, r2, Sa, Sb, prm, kid):
+    Fm, Fx, Fy, Fz, w, Ax, Ay, Az, A = force_pair(dx, dy, dz, r2, Sa, Sb, prm)
+    return Fx, Fy, Fz, Fm, Ax, Ay, Az, A, w
+
+
+@physics(inline="always")
+def forces_finish(acc, ins, outs, i, prm):
+    """Writes force, mdot, vsig, acc, closure, face_sum."""
+    m = ins[12]
+    force, mdot, vsig, a, closure, face_sum = outs
+    store_forces(i, acc[3], acc[0], acc[1], acc[2], acc[8], (acc[4], acc[5], acc[6]), acc[7],
+                 m, force, mdot, vsig, a, closure, face_sum)
+
+
+# -- shifting: du_i of the law prm.shift_law (physics/mitigation.py) --------------------------
+# 'shifting' (GATHER: the lind and delta_plus laws, a sum over the neighbours within H_i):
+# reads x, H, h_inv, vol; 'closure_shifting' (PARTICLE: the closure law, from sum_j A_ij of the
+# force pass): reads H, vol, face_sum; both write du
+@physics(inline="always")
+def shifting_init(ins, i, prm):
+    x, H, h_inv, vol = ins
+    hinv = h_inv[i]
+    return shift_init(), hinv, shift_reference_weight_inv(prm.kid, vol[i], hinv)
+
+
+@physics(inline="always")
+def shifting_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
+    x, H, h_inv, vol = ins
+    g, hinv, wref = acc
+    return shift_pair(g, prm.shift_law, kid, dx, dy, dz, r2, hinv, vol[j], wref), hinv, wref
+
+
+@physics(inline="always")
+def shifting_finish(acc, ins, outs, i, prm):
+    x, H, h_inv, vol = ins
+    (du,) = outs
+    du[i, 0], du[i, 1], du[i, 2] = shift_velocity(acc[0], H[i], prm.shift_coefficient,
+                                                    prm.shift_max)
+
+
+@physics(inline="always")
+def closure_shifting_update(ins, outs, i, h, prm):
+    H, vol, face_sum = ins
+    (du,) = outs
+    g = closure_gradient(row3(face_sum, i), vol[i])
+    du[i, 0], du[i, 1], du[i, 2] = shift_velocity(g, H[i], prm.shift_coefficient,
+                                                    prm.shift_max)
+
+
+# -- the mitigation pass (ANTISYMMETRIC): the shifting and density-diffusion exchange added
+# to F_i and dm_i/dt (physics/mitigation.py); reads x, ids, H, h_inv, vol, rho, velocity, B,
+# grad_rho, du, J, mass, force, mdot; a's share: the momentum (3) and mass exchanged, b's
+# their negatives
+MITIGATION_MIRROR = "----"
+
+
+@physics(inline="always")
+def mitigation_side(ins, k, prm):
+    x, ids, H, h_inv, vol, rho, v, B, grho, du, J, m, force, mdot = ins
+    return mitigation_state(k, vol, H, h_inv, rho, v, B, grho, du, J)
+
+
+@physics(inline="always")
+def mitigation_init(ins, i, Si, prm):
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@physics(inline="always")
+def mitigation_pair(dx, dy, dz, r2, Sa, Sb, prm, kid):
+    """The exchange with the larger sound speed of the two, c(max(rho_a, rho_b)) (c rises
+    with rho for gamma >= 1, falls for gamma < 1: one EOS evaluation per pair); the donor
+    state of a shifted face from prm.shift_remap (none without shifting)."""
+    shifting = prm.shift_remap if prm.shift_law != SHIFT_NONE else 0
+    rho_c = max(Sa[3], Sb[3]) if prm.gamma >= 1.0 else min(Sa[3], Sb[3])
+    dm, px, py, pz = mitigation_exchange(dx, dy, dz, r2, prm.kid, Sa, Sb, shifting,
+                                         prm.density_diffusion,
+                                         sound_speed(rho_c, prm.rho_ref, prm.c_s, prm.gamma))
+    return px, py, pz, dm
+
+
+@physics(inline="always")
+def mitigation_finish(acc, ins, outs, i, prm):
+    """Writes force, mdot (added to the force pass's) and acc = F / m."""
+    m = ins[11]
+    force, mdot, a = outs
+    mdot[i] += acc[3]
+    force[i, 0] += acc[0]
+    force[i, 1] += acc[1]
+    force[i, 2] += acc[2]
+    a[i, 0], a[i, 1], a[i, 2] = force_finish(force[i, 0], force[i, 1], force[i, 2], m[i])
+
+
+# -- the integrator's WCMFM kicks (PARTICLE passes; h the step) -------------------------------
+@physics(inline="always")
+def conservative_kick_update(ins, outs, i, h, prm):
+    """Reads m, v, force, mdot; writes mass, velocity (m, v or the predicted m_pred, v_pred)."""
+    m, v, F, mdot = ins
+    m_out, v_out = outs
+    store_row1_row3(i, conservative_kick(m[i], row3(v, i), row3(F, i), mdot[i], h), m_out,
+                    v_out)
+
+
+@physics(inline="always")
+def eulerian_predict_update(ins, outs, i, h, prm):
+    """Reads m, v, force, mdot; writes m_pred, v_pred, m_half, P_half (h = dt)."""
+    m, v, F, mdot = ins
+    m_pred, v_pred, m_half, P_half = outs
+    mp, vp, mh, Ph = eulerian_predict(m[i], row3(v, i), row3(F, i), mdot[i], h)
+    store_row1_row3(i, (mp, vp), m_pred, v_pred)
+    store_row1_row3(i, (mh, Ph), m_half, P_half)
+
+
+@physics(inline="always")
+def eulerian_correct_update(ins, outs, i, h, prm):
+    """Reads m_half, P_half, force, mdot; writes m, v, acc (h = dt)."""
+    m_half, P_half, F, mdot = ins
+    m, v, a = outs
+    mi, vi, ai = eulerian_correct(m_half[i], row3(P_half, i), row3(F, i), mdot[i], h)
+    store_row1_row3(i, (mi, vi), m, v)
+    for c in range(3):
+        a[i, c] = ai[c]

@@ -1,22 +1,24 @@
 """WCMFM as a unit: its fields, its passes, its parameters, its evaluation and step
 (docs/method.md sections 1-6c; what each role means: :mod:`sphles.schemes.base`).
 
-The per-particle *init*, *pair* and *finish* functions of the passes live in
-:mod:`sphles.schemes.wcmfm.passes`; the backends' WCMFM loops run them.
+The functions of the passes live in :mod:`sphles.schemes.wcmfm.passes`; every backend runs
+them through its loop of the pass's shape (:mod:`sphles.engine`).
 """
 from __future__ import annotations
 
 from typing import NamedTuple
 
+from ...engine import ANTISYMMETRIC, ITERATED, PARTICLE, Pass
 from ...kernels import kernel_id
 from ...physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from ...physics.gradients import LIMITER_CONSTANTS
-from ...physics.mitigation import (SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE, SHIFT_REMAPS,
-                                   diffusion_eigenvalue)
+from ...physics.mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE,
+                                   SHIFT_REMAPS, diffusion_eigenvalue)
 from ...physics.riemann import UPWIND_SWITCHES
 from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
-                    SIGNAL_VELOCITY, VELOCITY, Field, Pass, lattice_smoothing_length)
+                    SIGNAL_VELOCITY, VELOCITY, Field, lattice_smoothing_length)
+from . import passes as P
 
 
 FIELDS = (
@@ -55,36 +57,42 @@ FIELDS = (
     Field("P_half", 3, "scratch", doc="momentum after the first half kick (Eulerian frame)"),
 )
 
-FIELD = {f.name: f for f in FIELDS}
-
-
-def fields_with_role(*roles):
-    return tuple(f.name for f in FIELDS if f.role in roles)
-
-
-SORTED_FIELDS = fields_with_role("conserved", "carried")
-CHECKPOINT_FIELDS = fields_with_role("conserved", "carried")
-
-
 _FORCE_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho", "grad_p", "J",
                 "eta_sfs", "mass", "fce")
 _MITIGATION_READS = ("x", "ids", "H", "h_inv", "vol", "rho", "velocity", "B", "grad_rho",
                      "du", "J")
+_KICK_READS = ("m", "v", "force", "mdot")
 PASSES = (
-    Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), neighbour_reads=("x",)),
-    Pass("volumes", ("mass", "n", "H"), ("rho", "vol", "h_inv"), pair=False),
+    Pass("density", ("x", "H", "ngb_factor"), ("H", "n"), shape=ITERATED,
+         neighbour_reads=("x",), guess=P.density_guess, init=P.density_init,
+         pair=P.density_pair, step=P.density_step, finish=P.density_finish,
+         iterations=P.H_MAX_ITERATIONS, timer="smoothing_length"),
+    Pass("volumes", ("mass", "n", "H"), ("rho", "vol", "h_inv"), shape=PARTICLE,
+         update=P.volumes_update),
     Pass("gradients", ("x", "H", "rho", "velocity"),
          ("B", "kappa", "grad_rho", "grad_p", "J", "fce", "ngb_factor"),
-         neighbour_reads=("x", "H", "rho", "velocity")),
-    Pass("eddy_viscosity", ("J", "rho", "H"), ("eta_sfs",), pair=False),
+         neighbour_reads=("x", "H", "rho", "velocity"), init=P.gradients_init,
+         pair=P.gradients_pair, finish=P.gradients_finish),
     Pass("forces", _FORCE_READS, ("force", "mdot", "vsig", "acc", "closure", "face_sum"),
-         neighbour_reads=_FORCE_READS),
+         shape=ANTISYMMETRIC, neighbour_reads=_FORCE_READS, side=P.forces_side,
+         init=P.forces_init, pair=P.forces_pair, finish=P.forces_finish,
+         mirror=P.FORCE_MIRROR, maxima=1),
     # noise mitigation (scheme.shifting, scheme.density_diffusion; physics/mitigation.py)
-    Pass("shifting", ("x", "H", "h_inv", "vol", "face_sum"), ("du",),
-         neighbour_reads=("x", "vol")),
+    Pass("shifting", ("x", "H", "h_inv", "vol"), ("du",), neighbour_reads=("x", "vol"),
+         init=P.shifting_init, pair=P.shifting_pair, finish=P.shifting_finish),
+    Pass("closure_shifting", ("H", "vol", "face_sum"), ("du",), shape=PARTICLE,
+         update=P.closure_shifting_update, timer="shifting"),
     Pass("mitigation", _MITIGATION_READS + ("mass", "force", "mdot"), ("force", "mdot", "acc"),
-         neighbour_reads=_MITIGATION_READS),
-    Pass("timestep", ("vol", "vsig", "rho", "eta_sfs"), (), pair=False),
+         shape=ANTISYMMETRIC, neighbour_reads=_MITIGATION_READS, side=P.mitigation_side,
+         init=P.mitigation_init, pair=P.mitigation_pair, finish=P.mitigation_finish,
+         mirror=P.MITIGATION_MIRROR),
+    # the integrator's kicks of m and P = m v (mass exchange, the Eulerian frame)
+    Pass("conservative_kick", _KICK_READS, ("mass", "velocity"), shape=PARTICLE,
+         update=P.conservative_kick_update),
+    Pass("eulerian_predict", _KICK_READS, ("m_pred", "v_pred", "m_half", "P_half"),
+         shape=PARTICLE, update=P.eulerian_predict_update),
+    Pass("eulerian_correct", ("m_half", "P_half", "force", "mdot"), ("m", "v", "acc"),
+         shape=PARTICLE, update=P.eulerian_correct_update),
 )
 
 
@@ -93,7 +101,6 @@ class SchemeParams(NamedTuple):
     kid: int                 # kernel id (kernels.KERNEL_IDS)
     n_ngb: float             # N_ngb of the H solve
     h_tol: float             # tolerance on N_eff - N_ngb
-    h_max_iter: int          # Newton iterations of the H solve
     alpha_factor: float      # slope-limiter alpha factor of the tolerance
     s_v: float               # limiter constant s of v
     s_p: float               # limiter constant s of p
@@ -128,7 +135,7 @@ class SchemeParams(NamedTuple):
 #: The fields of SchemeParams that select code paths of the pair functions; the backends
 #: compile the density, gradient and force loops with them as constants, so that a run's
 #: loops hold its configuration's branches only (jit.source_variant).
-SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode")
+SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode", "gamma")
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:
@@ -144,7 +151,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     u_ref = sc.shifting_velocity if sc.shifting_velocity >= 0 else cfg.case.velocity
     delta = max(0.0, float(sc.density_diffusion))
     return SchemeParams(
-        kid=kernel_id(sc.kernel), n_ngb=n_ngb, h_tol=max(0.05, n_ngb / 640.0), h_max_iter=50,
+        kid=kernel_id(sc.kernel), n_ngb=n_ngb, h_tol=max(0.05, n_ngb / 640.0),
         alpha_factor=alpha_factor, s_v=s_v, s_p=s_v, psi1=psi1, psi2=psi2,
         p_cap_factor=100.0 if sc.slope_limiter_tolerance == 2 else 1.0,
         rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref), c_s=float(fl.c_s), eta=float(fl.eta),
@@ -180,21 +187,41 @@ def mitigation_active(params):
     return params.shift_law != SHIFT_NONE or params.density_diffusion > 0.0
 
 
+def with_step(params, dt):
+    """The record for a force pass whose rates are for a step dt (dt <= 0: none yet)."""
+    return params._replace(dt_inv=1.0 / dt if dt > 0.0 else 0.0)
+
+
+def unused_fields(params):
+    """Fields a run with these parameters never touches (a device backend leaves them
+    unallocated): the Eulerian frame's half-kicked state, the predicted mass without mass
+    exchange."""
+    out = set()
+    if params.frame != FRAME_EULERIAN:
+        out |= {"m_half", "P_half"}
+    if not mass_exchange(params):
+        out.add("m_pred")
+    return out
+
+
 # -- evaluation and step (docs/method.md sections 1-6c) --------------------------------------
 def evaluate(sim, velocity="v", mass="m", dt=0.0):
     """Recompute H, densities, gradients, eddy viscosities and rates at the current
     positions with the named velocity and mass fields (v or v_pred, m or m_pred); dt is the
     step the rates are for (0 at the start: no step yet)."""
     be = sim.backend
-    sim.check_density_solve(sim.neighbour_call(be.solve_density))
-    be.volumes(mass)
-    be.gradients(velocity)
+    sim.check_density_solve(sim.neighbour_call(be.run_pass, "density"))
+    be.run_pass("volumes", mass=mass)
+    be.run_pass("gradients", velocity=velocity)
     sim.eddy_viscosity()
-    be.forces(velocity, mass, dt)
-    if sim.params.shift_law != SHIFT_NONE:
-        be.shifting()
+    be.run_pass("forces", velocity, mass, params=with_step(sim.params, float(dt)))
+    law = sim.params.shift_law
+    if law == SHIFT_CLOSURE:
+        be.run_pass("closure_shifting")
+    elif law != SHIFT_NONE:
+        be.run_pass("shifting")
     if mitigation_active(sim.params):
-        be.mitigation(velocity, mass)
+        be.run_pass("mitigation", velocity, mass)
 
 
 def step(sim, dt):
@@ -205,18 +232,18 @@ def step(sim, dt):
     if sim.params.frame == FRAME_EULERIAN:
         # Fixed particles (paper App. A): kick-kick on m and P = m v, rates evaluated at
         # the predicted state.
-        be.eulerian_predict(dt)
+        be.run_pass("eulerian_predict", h=dt)
         sim.evaluate("v_pred", "m_pred", dt)
-        be.eulerian_correct(dt)
+        be.run_pass("eulerian_correct", h=dt)
     elif mass_exchange(sim.params):
         # Lagrangian (ALE with shifting) with mass exchange: kick-drift-kick on m and
         # P = m v, the particles drifting with v + du after the first half kick
-        be.conservative_kick(half)
+        be.run_pass("conservative_kick", h=half)
         be.ale_drift(dt)
         sim.update_neighbours()
-        be.conservative_kick(half, out=("m_pred", "v_pred"))
+        be.run_pass("conservative_kick", velocity="v_pred", mass="m_pred", h=half)
         sim.evaluate("v_pred", "m_pred", dt)
-        be.conservative_kick(half)
+        be.run_pass("conservative_kick", h=half)
     else:
         be.kick(half)
         be.drift(dt)

@@ -110,7 +110,7 @@ def block_step(sim, blocks, D=LONG_STEP, h_drift=False, stale=False):
     vT = o("v").copy()
     o("v")[:] = vT + aT * np.where(F, 0.5 * d, 0.5 * D)
     vpred = vT + aT * d
-    be.drift(d)
+    be.run_pass("drift", h=d)
     if h_drift:
         drift_smoothing_lengths(o, d)
     if fast.any():
@@ -131,7 +131,7 @@ def block_step(sim, blocks, D=LONG_STEP, h_drift=False, stale=False):
         a_drift = np.where(F, a1, aT)
     else:
         a_drift = aT
-    be.drift(d)
+    be.run_pass("drift", h=d)
     if h_drift:
         drift_smoothing_lengths(o, d)
     vpred = vpred + a_drift * d

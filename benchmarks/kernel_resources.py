@@ -81,6 +81,42 @@ def ptxas_resources(ptx, cc, ptxas):
             "stack": int(stack.group(1)) if stack else 0}
 
 
+def engine_ptx(params, real, cc=(9, 0), names=None):
+    """PTX of every kernel of ``backends.cuda.KERNELS`` (or of those in ``names``) for
+    particle data of type ``real``, the reduction's record of type ``params``'.  Returns
+    {name: ptx}."""
+    import numba
+    import numpy as np
+    from numba import cuda
+    from sphles.backends import cuda as cb
+    out = {}
+    prm = numba.typeof(cb.real_params(params, np.dtype(real).type))
+    for name, (fn, kinds) in cb.KERNELS.items():
+        if not names or name in names:
+            out[name], _ = cuda.compile_ptx(cb.kernel_source(fn, real),
+                                            cb.signature(kinds, real, prm), cc=cc)
+    return out
+
+
+def pass_ptx(passes, scheme, params, real, cc=(9, 0), names=None, switches=None):
+    """PTX of the kernels of ``passes`` (a scheme's, or an SFS model's) with the fields of
+    ``scheme``, for particle data of type ``real`` and the parameter record ``params``;
+    ``switches``: the record's constants compiled in (None: those a run of ``params``
+    compiles, ``scheme.switch_values``; (): none, the generic kernels).  Returns {name: ptx}
+    by ``names`` (pass -> kernel name; default '<scheme>.<pass>')."""
+    from numba import cuda
+    from sphles.backends import cuda as cb
+    fields = {fd.name: fd for fd in scheme.fields}
+    if switches is None:
+        switches = scheme.switch_values(params)
+    out = {}
+    for p in passes:
+        name = (names or {}).get(p.name, f"{scheme.name}.{p.name}")
+        fn = cb.kernel_source(cb.pass_kernel(p, params.kid), real, switches)
+        out[name], _ = cuda.compile_ptx(fn, cb.pass_signature(p, fields, params, real), cc=cc)
+    return out
+
+
 def scheme_params(method, overrides=()):
     """(scheme, parameter record) of ``[scheme] method`` in the default configuration with
     ``overrides`` where they make one for that method, else in its default configuration
@@ -109,7 +145,6 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",), generic=False, overrid
         compute_capability = cc
 
     dispatcher.get_current_device = lambda: StandInDevice()
-    from sphles.backends import cuda as cb
     from sphles.sfs import eddy_viscosity_pass, get_model
     wc, prm = scheme_params("wcmfm", overrides)
     dp, prm_dp = scheme_params("delta_plus_sph", overrides)
@@ -120,14 +155,14 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",), generic=False, overrid
     out = {}
     for real in (np.float64, np.float32):
         prec = np.dtype(real).name
-        ptx = cb.compile_ptx_all(prm, real, cc=cc, names=names)
-        ptx.update(cb.pass_ptx(wanted(wc, wc.passes), wc, prm, real, cc=cc, switches=sw))
-        ptx.update(cb.pass_ptx(wanted(dp, dp.passes), dp, prm_dp, real, cc=cc, switches=sw))
+        ptx = engine_ptx(prm, real, cc=cc, names=names)
+        ptx.update(pass_ptx(wanted(wc, wc.passes), wc, prm, real, cc=cc, switches=sw))
+        ptx.update(pass_ptx(wanted(dp, dp.passes), dp, prm_dp, real, cc=cc, switches=sw))
         for m, p in zip(models, sfs):
             name = f"eddy_viscosity[{get_model(m).function.__name__}]"
             if not names or name in names:
-                ptx.update(cb.pass_ptx([p], wc, prm, real, cc=cc, names={p.name: name},
-                                       switches=sw))
+                ptx.update(pass_ptx([p], wc, prm, real, cc=cc, names={p.name: name},
+                                    switches=sw))
         out.update({(k, prec): v for k, v in ptx.items()})
     return out
 

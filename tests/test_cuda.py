@@ -110,15 +110,15 @@ def test_a_grid_rebuild_inside_the_step_keeps_the_predicted_state_in_order():
     dt = cpu.dt
     cpu.step(dt)
     half = 0.5 * dt
-    be.kick(half)
-    be.drift(dt)
+    be.run_pass("kick", h=half)
+    be.run_pass("drift", h=dt)
     gpu.update_neighbours()
-    be.kick(half, out="v_pred")
+    be.run_pass("kick", velocity="v_pred", h=half)
     x_before = be.to_host(["x"])["x"].copy()
     be._build(be.R * 1.25)                  # what solve_density does when H is capped
     assert not np.array_equal(be.to_host(["x"])["x"], x_before)   # the particles moved
     gpu.evaluate("v_pred")
-    be.kick(half)
+    be.run_pass("kick", h=half)
     gpu._invalidate()
     _assert_close(cpu, gpu)
 

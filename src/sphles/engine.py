@@ -40,8 +40,9 @@ shape                     the loop (per owned particle i)
                           ITERATE; ``finish(acc, s, ins, outs, i, prm)``.  A particle whose
                           status is not CONVERGED counts as failed: the backend widens the
                           search and solves again.
-``PARTICLE``              ``update(ins, outs, i, h, prm)``, no neighbours; h a scalar of the
-                          call (a kick's step; 0 where none).
+``PARTICLE``              ``update(ins, outs, i, h, box, prm)``, no neighbours; h a scalar
+                          of the call (a kick's step; 0 where none), box the periodic box
+                          (a drift wraps into it).
 ========================  =====================================================================
 
 Exact antisymmetry: the ANTISYMMETRIC pair is evaluated with its operands in id order on

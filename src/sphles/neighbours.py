@@ -14,7 +14,7 @@ import numpy as np
 import numba
 from numba import prange
 
-from .jit import loop
+from .jit import loop, physics
 from .physics.geometry import minimum_image
 
 
@@ -281,3 +281,83 @@ def neighbour_list(x, R, box, capacity=0, ids=None, rows=None, hmax=None):
     cid = cell_indices(x, box, ncell)
     order, cell_start = cell_order(cid, int(np.prod(ncell)), ids)
     return build_neighbour_list(x, R, box, ncell, reach, cell_start, order, capacity, rows)
+
+
+def morton_order(x, ids, box, hmax):
+    """(order, Morton cell rank of every particle) on the cell grid for search radius hmax:
+    particles sorted along the Morton curve of the cells, by id within a cell."""
+    ncell, _ = cell_layout(box, hmax)
+    cid = cell_indices(x, np.asarray(box, dtype=x.dtype), ncell)
+    key = morton_cell_rank(ncell)[cid]
+    return np.lexsort((ids, key)), key
+
+
+# -- the walk of a cell grid without a list (the CUDA backend's) ------------------------------
+# Scalar functions, compiled like the physics (a kernel calls them per particle): the cells
+# around a particle's build cell, g = (n0, n1, n2, reach), culled by their distance.
+@physics
+def visits(reach, nc):
+    """Cells visited along one axis: all of them if the 2 reach + 1 window wraps onto
+    itself."""
+    return nc if 2 * reach + 1 >= nc else 2 * reach + 1
+
+
+@physics
+def visited_cell(q, cf, g):
+    """Flat index of the q-th cell visited around flat cell cf; g = (n0, n1, n2, reach)."""
+    n0, n1, n2, reach = g
+    k1 = visits(reach, n1)
+    k2 = visits(reach, n2)
+    a = q // (k1 * k2)
+    b = (q // k2) % k1
+    e = q % k2
+    c0 = cf // (n1 * n2)
+    c1 = (cf // n2) % n1
+    c2 = cf % n2
+    ca = a if 2 * reach + 1 >= n0 else (c0 - reach + a + n0) % n0
+    cb = b if 2 * reach + 1 >= n1 else (c1 - reach + b + n1) % n1
+    ce = e if 2 * reach + 1 >= n2 else (c2 - reach + e + n2) % n2
+    return (ca * n1 + cb) * n2 + ce
+
+
+@physics
+def cell_gap2(x0, x1, x2, cf, box, g):
+    """Squared distance from the point x to the nearest point of the (periodic) cell cf."""
+    n0, n1, n2, _ = g
+    c0 = cf // (n1 * n2)
+    c1 = (cf // n2) % n1
+    c2 = cf % n2
+    return (_axis_gap(x0, c0, n0, box[0]) ** 2 + _axis_gap(x1, c1, n1, box[1]) ** 2
+            + _axis_gap(x2, c2, n2, box[2]) ** 2)
+
+
+@physics
+def _axis_gap(y, c, n, length):
+    """Distance along one axis from y to the cell c of n (0 inside it)."""
+    w = length / float(n)
+    d = minimum_image(y - (float(c) + 0.5) * w, length)
+    return max(abs(d) - 0.5 * w, 0.0)
+
+
+@physics
+def visited_rank(q, x, i, cell_flat, rank, box, g, cull2):
+    """Rank (start index) of the q-th cell visited around particle i's build cell, or -1
+    where the whole cell lies beyond the cull radius (squared: cull2) of x_i."""
+    cq = visited_cell(q, cell_flat[i], g)
+    if cell_gap2(x[i, 0], x[i, 1], x[i, 2], cq, box, g) >= cull2:
+        return -1
+    return rank[cq]
+
+
+@physics
+def visit_total(g):
+    return visits(g[3], g[0]) * visits(g[3], g[1]) * visits(g[3], g[2])
+
+
+@physics
+def cell_of(x0, x1, x2, box, g):
+    """Flat cell index of a position in [0, box)."""
+    c0 = min(int(x0 / box[0] * g[0]), g[0] - 1)
+    c1 = min(int(x1 / box[1] * g[1]), g[1] - 1)
+    c2 = min(int(x2 / box[2] * g[2]), g[2] - 1)
+    return (c0 * g[1] + c1) * g[2] + c2

@@ -70,7 +70,7 @@ def get_model(name: str) -> SFSModel | None:
 
 
 _EDDY_VISCOSITY_UPDATE = """
-def {name}(ins, outs, i, h, prm):
+def {name}(ins, outs, i, h, box, prm):
     J, rho, H = ins
     (eta,) = outs
     eta[i] = model(row9(J, i), rho[i], filter_width(H[i], prm.filter_width), prm.sfs_constant)

@@ -11,9 +11,8 @@ loop per pass shape; it names no scheme and no pass.  The operations:
   with its placeholders bound to the named velocity and mass fields, ``h`` the scalar a
   particle pass takes (a kick's step), ``params`` a record in place of the run's (a force
   pass's rates for a step dt); returns the failures of an iterated pass (0 otherwise);
-- integrator: ``kick(h, out)``, ``drift(dt)``, ``ale_drift(dt)`` (with v + du),
-  ``advance(out, base, rate=None, h=0)`` (out = base + rate h, or a copy of base),
-  ``scale(name, factor)``;
+- the integrator's kicks and drifts are passes too (``schemes.base.INTEGRATOR_PASSES``);
+  ``scale(name, factor)`` damps a field (the relaxed start's velocities, on the CPU);
 - reductions: ``summary()`` (sums, minima and maxima of ``engine.SERIES_*``: the series row,
   the time step and the state checks, without copying fields to the host) and
   ``first_invalid(name)`` (the id and value of a particle whose field is negative or not

@@ -24,8 +24,8 @@ from .. import neighbours as nb
 from ..engine import (ANTISYMMETRIC, CONVERGED, GATHER, ITERATE, ITERATED, PARTICLE, SERIES_MAXS,
                       SERIES_MINS, SERIES_SUMS, accumulate, column_names, share_lines)
 from ..jit import CACHE, FASTMATH, define, loop, physics, real_variant
-from ..physics.passes import (ale_drift_velocity, displacement_squared, drift, interacts, kick,
-                              particle_timestep, row3, row9, separation, summary_terms)
+from ..physics.passes import (displacement_squared, interacts, particle_timestep, row3, row9,
+                              separation, summary_terms)
 from .base import Backend, NeighbourRadiusError
 
 
@@ -55,25 +55,6 @@ def chunk_maximum(buf, i, q):
     for c in range(buf.shape[0]):
         s = max(s, buf[c, i, q])
     return s
-
-
-@loop
-def ale_drift_loop(x, v, du, dt, box):
-    for i in prange(x.shape[0]):
-        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
-                                          dt, box)
-
-
-@loop
-def kick_loop(v, a, h, out):
-    for i in prange(v.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = kick(row3(v, i), row3(a, i), h)
-
-
-@loop
-def drift_loop(x, v, dt, box):
-    for i in prange(x.shape[0]):
-        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), dt, box)
 
 
 #: Fixed number of chunks of the summary reduction (deterministic for any thread count).
@@ -319,19 +300,19 @@ def antisymmetric_loop(p, side, init, pair, finish, kid):
 
 
 _PARTICLE_BODY = """
-def {name}(ins, outs, h, prm, lo, hi):
+def {name}(ins, outs, h, box, prm, lo, hi):
     for p in range(lo, hi):
-        update(ins, outs, np.int64(p), h, prm)
+        update(ins, outs, np.int64(p), h, box, prm)
 """
 _PARTICLE_LOOP = """
-def {name}(n, ins, outs, h, prm):
+def {name}(n, ins, outs, h, box, prm):
     for b in prange((n + BLOCK - 1) // BLOCK):
-        body(ins, outs, h, prm, b * BLOCK, min(n, (b + 1) * BLOCK))
+        body(ins, outs, h, box, prm, b * BLOCK, min(n, (b + 1) * BLOCK))
 """
 
 
 def particle_loop(update):
-    """The compiled loop of a PARTICLE pass: ``update(ins, outs, i, h, prm)``."""
+    """The compiled loop of a PARTICLE pass: ``update(ins, outs, i, h, box, prm)``."""
     return _generated_loop(f"particle_pass__{_tag(update)}", _PARTICLE_LOOP,
                            {"update": update}, {"body": _PARTICLE_BODY})
 
@@ -432,7 +413,7 @@ class CPUBackend(Backend):
         """Re-sort particles into cell order (Morton curve of the cell grid), by id within a
         cell: the order is a function of the positions alone, as on every rank count."""
         x = self.f["x"]
-        order = morton_order(x, self.f["ids"], self.box_array, hmax)[0]
+        order = nb.morton_order(x, self.f["ids"], self.box_array, hmax)[0]
         for k in self.scheme.sorted_fields:
             self.f[k] = np.ascontiguousarray(self.f[k][order])
 
@@ -509,7 +490,7 @@ class CPUBackend(Backend):
         """One run of pass ``p`` over the owned particles; an iterated pass's failures."""
         lp, f, prm = self._loop(p), self.f, self.params if params is None else params
         if not p.pair_pass:
-            lp(self.n_own, ins, outs, h, prm)
+            lp(self.n_own, ins, outs, h, self.box, prm)
             return 0
         nl = self.neighbours
         self.pair_count = nl.entries
@@ -524,28 +505,6 @@ class CPUBackend(Backend):
         return 0
 
     # -- integrator (owned particles only) ------------------------------------------------------
-    def kick(self, h, out="v"):
-        kick_loop(self.own("v"), self.own("acc"), h, self.own(out))
-        self._stale(None, names=(out,))
-
-    def drift(self, dt):
-        drift_loop(self.own("x"), self.own("v"), dt, self.box)
-        self._stale(None, names=("x",))
-
-    def ale_drift(self, dt):
-        o = self.own
-        ale_drift_loop(o("x"), o("v"), o("du"), dt, self.box)
-        self._stale(None, names=("x",))
-
-    def advance(self, out, base, rate=None, h=0.0):
-        """out = base + rate h (owned particles; a field evolved by its rate), or a copy of
-        base without a rate."""
-        if rate is None:
-            self.own(out)[...] = self.own(base)
-        else:
-            np.add(self.own(base), self.own(rate) * h, out=self.own(out))
-        self._stale(None, names=(out,))
-
     def scale(self, name, factor):
         """field *= factor (owned particles; the relaxation's damping of the velocities)."""
         self.own(name)[...] *= factor
@@ -584,12 +543,3 @@ class CPUBackend(Backend):
         nl = self.neighbours
         return int(count_interacting(self.f["x"], self.box, nl.start, nl.end, nl.nbr,
                                      self.f["H"]))
-
-
-def morton_order(x, ids, box, hmax):
-    """(order, Morton cell rank of every particle) on the cell grid for search radius hmax:
-    particles sorted along the Morton curve of the cells, by id within a cell."""
-    ncell, _ = nb.cell_layout(box, hmax)
-    cid = nb.cell_indices(x, np.asarray(box, dtype=x.dtype), ncell)
-    key = nb.morton_cell_rank(ncell)[cid]
-    return np.lexsort((ids, key)), key

@@ -36,13 +36,13 @@ import numpy as np
 from numba import cuda, types
 
 from .. import neighbours as nb
+from ..neighbours import cell_of, visit_total, visited_rank
 from ..engine import (ANTISYMMETRIC, CONVERGED, GATHER, ITERATE, ITERATED, PARTICLE,
                       SERIES_MAXS, SERIES_MINS, SERIES_SUMS, accumulate, column_names,
                       real_params, share_lines)
-from ..jit import SPECIALISED_GLOBALS, define, physics, source_variant, used_constants
-from ..physics.geometry import minimum_image
-from ..physics.passes import (ale_drift_velocity, displacement_squared, drift, interacts, kick,
-                              particle_timestep, row3, row9, separation, summary_terms)
+from ..jit import SPECIALISED_GLOBALS, define, source_variant, used_constants
+from ..physics.passes import (displacement_squared, interacts, particle_timestep, row3, row9,
+                              separation, summary_terms)
 from .base import Backend, NeighbourRadiusError
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
@@ -70,75 +70,6 @@ else:
     @cuda.jit(device=True)
     def raw(a):
         return a
-
-
-# -- grid helpers (scalars only: shared by kernels, compiled like the physics) -------------
-@physics
-def visits(reach, nc):
-    """Cells visited along one axis: all of them if the 2 reach + 1 window wraps onto
-    itself."""
-    return nc if 2 * reach + 1 >= nc else 2 * reach + 1
-
-
-@physics
-def visited_cell(q, cf, g):
-    """Flat index of the q-th cell visited around flat cell cf; g = (n0, n1, n2, reach)."""
-    n0, n1, n2, reach = g
-    k1 = visits(reach, n1)
-    k2 = visits(reach, n2)
-    a = q // (k1 * k2)
-    b = (q // k2) % k1
-    e = q % k2
-    c0 = cf // (n1 * n2)
-    c1 = (cf // n2) % n1
-    c2 = cf % n2
-    ca = a if 2 * reach + 1 >= n0 else (c0 - reach + a + n0) % n0
-    cb = b if 2 * reach + 1 >= n1 else (c1 - reach + b + n1) % n1
-    ce = e if 2 * reach + 1 >= n2 else (c2 - reach + e + n2) % n2
-    return (ca * n1 + cb) * n2 + ce
-
-
-@physics
-def cell_gap2(x0, x1, x2, cf, box, g):
-    """Squared distance from the point x to the nearest point of the (periodic) cell cf."""
-    n0, n1, n2, _ = g
-    c0 = cf // (n1 * n2)
-    c1 = (cf // n2) % n1
-    c2 = cf % n2
-    return (_axis_gap(x0, c0, n0, box[0]) ** 2 + _axis_gap(x1, c1, n1, box[1]) ** 2
-            + _axis_gap(x2, c2, n2, box[2]) ** 2)
-
-
-@physics
-def _axis_gap(y, c, n, length):
-    """Distance along one axis from y to the cell c of n (0 inside it)."""
-    w = length / float(n)
-    d = minimum_image(y - (float(c) + 0.5) * w, length)
-    return max(abs(d) - 0.5 * w, 0.0)
-
-
-@physics
-def visited_rank(q, x, i, cell_flat, rank, box, g, cull2):
-    """Rank (start index) of the q-th cell visited around particle i's build cell, or -1
-    where the whole cell lies beyond the cull radius (squared: cull2) of x_i."""
-    cq = visited_cell(q, cell_flat[i], g)
-    if cell_gap2(x[i, 0], x[i, 1], x[i, 2], cq, box, g) >= cull2:
-        return -1
-    return rank[cq]
-
-
-@physics
-def visit_total(g):
-    return visits(g[3], g[0]) * visits(g[3], g[1]) * visits(g[3], g[2])
-
-
-@physics
-def cell_of(x0, x1, x2, box, g):
-    """Flat cell index of a position in [0, box)."""
-    c0 = min(int(x0 / box[0] * g[0]), g[0] - 1)
-    c1 = min(int(x1 / box[1] * g[1]), g[1] - 1)
-    c2 = min(int(x2 / box[2] * g[2]), g[2] - 1)
-    return (c0 * g[1] + c1) * g[2] + c2
 
 
 # -- kernels: neighbour grid -------------------------------------------------------------------
@@ -275,7 +206,7 @@ def _k_upkeep_partials(x, x_built, H, box, partial):
         partial[cuda.blockIdx.x, 1] = sh[0]
 
 
-# -- kernels: counts, integrator, reductions -----------------------------------------------
+# -- kernels: counts and reductions ---------------------------------------------------------
 def _k_count_pairs(x, H, cell_flat, rank, start, box, g, cull2, total, owned):
     """Ordered pairs with r_ij < max(H_i, H_j) (total[0]) and candidates looked at by the
     walk (total[1]): benchmark figures."""
@@ -307,28 +238,6 @@ def _k_first_invalid(a, bad_index, owned):
         e = a[i]
         if not (math.isfinite(e) and e >= 0.0):
             cuda.atomic.min(bad_index, 0, i)
-
-
-def _k_ale_drift(x, v, du, dt, box):
-    x = raw(x); v = raw(v); du = raw(du)
-    i = cuda.grid(1)
-    if i < x.shape[0]:
-        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
-                                          dt, box)
-
-
-def _k_kick(v, a, h, out):
-    v = raw(v); a = raw(a)
-    i = cuda.grid(1)
-    if i < v.shape[0]:
-        out[i, 0], out[i, 1], out[i, 2] = kick(row3(v, i), row3(a, i), h)
-
-
-def _k_drift(x, v, dt, box):
-    x = raw(x); v = raw(v)
-    i = cuda.grid(1)
-    if i < x.shape[0]:
-        x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), dt, box)
 
 
 def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, sums, mins,
@@ -384,19 +293,6 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
             mins[b, q] = sl[0, q]
         for q in range(N_MAXS):
             maxs[b, q] = sh[0, q]
-
-
-def _k_advance(base, rate, h, out):
-    """out = base + rate h (a 1-component field)."""
-    i = cuda.grid(1)
-    if i < out.shape[0]:
-        out[i] = base[i] + rate[i] * h
-
-
-def _k_copy1(src, dst):
-    i = cuda.grid(1)
-    if i < dst.shape[0]:
-        dst[i] = src[i]
 
 
 # -- the kernels of the pass shapes (engine.SHAPES), stamped out per pass ---------------------
@@ -476,11 +372,11 @@ def {name}(x, cell_flat, rank, start, box, g, cull2, ids, support, ins, outs, pr
 # every particle, ghost copies included (their values are refreshed before any pass reads
 # them of neighbours): no load of ``owned`` per thread
 _PARTICLE_KERNEL = """
-def {name}(ins, outs, h, prm, n):
+def {name}(ins, outs, h, box, prm, n):
     ins = raw_all(ins); outs = raw_all(outs)
     i = cuda.grid(1)
     if i < n:
-        update(ins, outs, i, h, prm)
+        update(ins, outs, i, h, box, prm)
 """
 _PASS_KERNELS = {}
 
@@ -514,21 +410,6 @@ def pass_kernel(p, kid):
     return fn
 
 
-def compile_ptx_all(params, real=np.float64, cc=(9, 0), names=None):
-    """PTX of every kernel of :data:`KERNELS` (or of those in ``names``) for particle data of
-    type ``real``, the reduction's record of type ``params``' (no GPU needed: nested device
-    functions ask numba-cuda for the current device, see tests/test_cuda.py).  Returns
-    {name: ptx}."""
-    out = {}
-    prm = numba.typeof(real_params(params, np.dtype(real).type))
-    for name, (fn, kinds) in KERNELS.items():
-        if names and name not in names:
-            continue
-        out[name], _ = cuda.compile_ptx(kernel_source(fn, real), signature(kinds, real, prm),
-                                        cc=cc)
-    return out
-
-
 def pass_signature(p, fields, params, real):
     """Numba types of the arguments of pass ``p``'s kernel (:func:`pass_kernel`): ``fields``
     maps a field name to its :class:`sphles.engine.Field` (``velocity`` and ``mass`` bound
@@ -547,24 +428,7 @@ def pass_signature(p, fields, params, real):
     return {GATHER: walk + (ins, outs, rec, kt["i1"]),
             ITERATED: walk + (kt["f"], ins, outs, rec, kt["i1"], kt["l1"]),
             ANTISYMMETRIC: walk + (kt["l1"], kt["r1"], ins, outs, rec, kt["i1"]),
-            PARTICLE: (ins, outs, kt["f"], rec, kt["n"])}[p.shape]
-
-
-def pass_ptx(passes, scheme, params, real=np.float64, cc=(9, 0), names=None, switches=None):
-    """PTX of the kernels of ``passes`` (a scheme's, or an SFS model's) with the fields of
-    ``scheme``, for particle data of type ``real`` and the parameter record ``params`` (no
-    GPU needed); ``switches``: the record's constants compiled in (None: those a run of
-    ``params`` compiles, ``scheme.switch_values``; (): none, the generic kernels).  Returns
-    {name: ptx} by ``names`` (pass -> kernel name; default '<scheme>.<pass>')."""
-    fields = {fd.name: fd for fd in scheme.fields}
-    if switches is None:
-        switches = scheme.switch_values(params)
-    out = {}
-    for p in passes:
-        name = (names or {}).get(p.name, f"{scheme.name}.{p.name}")
-        fn = kernel_source(pass_kernel(p, params.kid), real, switches)
-        out[name], _ = cuda.compile_ptx(fn, pass_signature(p, fields, params, real), cc=cc)
-    return out
+            PARTICLE: (ins, outs, kt["f"], kt["box"], rec, kt["n"])}[p.shape]
 
 
 # -- declared argument types ------------------------------------------------------------------
@@ -595,15 +459,10 @@ KERNELS = {
     "scatter1_r": (_k_scatter1, ("r1", "i1", "r1")),
     "scatter2_r": (_k_scatter2, ("r2", "i1", "r2")),
     "copy2_r": (_k_copy2, ("r2", "r2")),
-    "copy1_r": (_k_copy1, ("r1", "r1")),
-    "advance": (_k_advance, ("r1", "r1", "f", "r1")),
     "upkeep_partials": (_k_upkeep_partials, ("r2", "r2", "r1", "box", "d2")),
     "count_pairs": (_k_count_pairs, ("r2", "r1", "i1", "i1", "i1", "box", "grid", "f", "l1",
                                      "i1")),
     "first_invalid": (_k_first_invalid, ("r1", "l1", "i1")),
-    "ale_drift": (_k_ale_drift, ("r2", "r2", "r2", "f", "box")),
-    "kick": (_k_kick, ("r2", "r2", "f", "r2")),
-    "drift": (_k_drift, ("r2", "r2", "f", "box")),
     "summary": (_k_summary, ("r1", "r2", "r2", "r2", "r1", "r1", "r1", "r1", "r2", "r1", "r1",
                              "r1", "prm", "d2", "d2", "d2", "i1")),
 }
@@ -874,7 +733,7 @@ class CUDABackend(Backend):
         prm = self.kernel_params if params is None else real_params(params, self._real)
         launch = self._pass_kernel(p)[max(1, (self.n + TPB - 1) // TPB), TPB]
         if p.shape == PARTICLE:
-            launch(ins, outs, h, prm, self.n)
+            launch(ins, outs, h, self.box, prm, self.n)
             return 0
         if p.shape == GATHER:
             launch(self.f["x"], *self._walk(), ins, outs, prm, self.owned)
@@ -904,22 +763,6 @@ class CUDABackend(Backend):
         e = self.f[name][i:i + 1].copy_to_host()
         return int(ids[0]), float(e[0])
 
-    # -- integrator (ghost copies are advanced too, harmlessly: refreshed before read) -------
-    def kick(self, h, out="v"):
-        f = self.f
-        self._launch("kick", self.n, f["v"], f["acc"], self._real(h), f[out])
-        self._stale(None, names=(out,))
-
-    def drift(self, dt):
-        f = self.f
-        self._launch("drift", self.n, f["x"], f["v"], self._real(dt), self.box)
-        self._stale(None, names=("x",))
-
-    def ale_drift(self, dt):
-        f = self.f
-        self._launch("ale_drift", self.n, f["x"], f["v"], f["du"], self._real(dt), self.box)
-        self._stale(None, names=("x",))
-
     def summary(self):
         return self.combine_summary(*self._summary_chunks())
 
@@ -931,15 +774,6 @@ class CUDABackend(Backend):
                      self._sums, self._mins, self._maxs, self.owned, blocks=REDUCE_BLOCKS)
         return (self._sums.copy_to_host(), self._mins.copy_to_host(),
                 self._maxs.copy_to_host())
-
-    def advance(self, out, base, rate=None, h=0.0):
-        """out = base + rate h, or a copy of base (1-component fields)."""
-        f = self.f
-        if rate is None:
-            self._launch("copy1_r", self.n, f[base], f[out])
-        else:
-            self._launch("advance", self.n, f[base], f[rate], self._real(h), f[out])
-        self._stale(None, names=(out,))
 
     def interacting_pairs(self):
         """Ordered pairs with r_ij < max(H_i, H_j), counted on the device."""

@@ -32,7 +32,7 @@ import numpy as np
 
 from .. import neighbours as nb
 from .base import NeighbourRadiusError
-from .cpu import CPUBackend, morton_order
+from .cpu import CPUBackend
 
 
 def migrated_fields(scheme):
@@ -112,7 +112,7 @@ def migrate(comm, layout, arrays):
         moved[k], _ = comm.exchange(a[order], counts)
         # bytes that leave this rank (the rows it keeps are copied locally)
         sent += a.nbytes // max(len(a), 1) * int(len(a) - counts[comm.rank])
-    perm, _ = morton_order(moved["x"], moved["ids"], layout.box, layout.hmax)
+    perm, _ = nb.morton_order(moved["x"], moved["ids"], layout.box, layout.hmax)
     return {k: np.ascontiguousarray(a[perm]) for k, a in moved.items()}, sent
 
 

@@ -132,6 +132,49 @@ def conservative_kick(m, v, F, mdot, h):
                    (m * v[2] + F[2] * h) * s)
 
 
+# -- the integrator's particle updates (engine.PARTICLE: ins, outs, i, h, box, prm) --------
+@physics
+def kick_update(ins, outs, i, h, box, prm):
+    """Reads v, acc; writes the velocity v + acc h."""
+    v, a = ins
+    (out,) = outs
+    out[i, 0], out[i, 1], out[i, 2] = kick(row3(v, i), row3(a, i), h)
+
+
+# the drifts update x in place (x is their only output and not one of their inputs: the
+# kernel then holds one descriptor of it)
+@physics
+def drift_update(ins, outs, i, h, box, prm):
+    """Reads v; x -> x + v h in the box."""
+    (v,) = ins
+    (x,) = outs
+    x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), row3(v, i), h, box)
+
+
+@physics
+def ale_drift_update(ins, outs, i, h, box, prm):
+    """Reads v, du; x -> x + (v + du) h in the box (a shifted particle's drift)."""
+    v, du = ins
+    (x,) = outs
+    x[i, 0], x[i, 1], x[i, 2] = drift(row3(x, i), ale_drift_velocity(row3(v, i), row3(du, i)),
+                                      h, box)
+
+
+@physics
+def advance_update(ins, outs, i, h, box, prm):
+    """Reads base and rate (one component each); writes base + rate h."""
+    base, rate = ins
+    (out,) = outs
+    out[i] = base[i] + rate[i] * h
+
+
+@physics
+def copy_update(ins, outs, i, h, box, prm):
+    """Reads a one-component field; writes its copy."""
+    (out,) = outs
+    out[i] = ins[0][i]
+
+
 @physics
 def store_row1_row3(i, pair, a1, a3):
     """a1[i], a3[i, :] = pair (a scalar and a 3-tuple)."""

@@ -36,7 +36,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..engine import Field
+from ..engine import PARTICLE, Field, Pass
+from ..physics.passes import ale_drift_update, drift_update, kick_update
 
 #: Fields every scheme declares alike (the driver, the summary and the diagnostics read them).
 POSITION = Field("x", 3, "conserved", snapshot="Coordinates", doc="position in [0, box)")
@@ -52,6 +53,15 @@ EDDY_VISCOSITY = Field("eta_sfs", 1, "derived", snapshot="EddyViscosity", initia
                        doc="eddy viscosity (never written without a model)")
 SIGNAL_VELOCITY = Field("vsig", 1, "derived", doc="largest pair signal velocity")
 PREDICTED_VELOCITY = Field("v_pred", 3, "scratch", doc="predicted velocity of the evaluation")
+
+#: The integrator's passes every scheme declares alike (``run_pass(name, h=...)``): the kick
+#: v + acc h into the velocity field (``velocity``: v or v_pred), the drift x + v h and the
+#: drift of a shifted particle, x + (v + du) h.
+INTEGRATOR_PASSES = (
+    Pass("kick", ("v", "acc"), ("velocity",), shape=PARTICLE, update=kick_update),
+    Pass("drift", ("v",), ("x",), shape=PARTICLE, update=drift_update),
+    Pass("ale_drift", ("v", "du"), ("x",), shape=PARTICLE, update=ale_drift_update),
+)
 
 
 #: SPHLES_SPECIALISE=0: backends compile the generic loops and kernels, with the switches

@@ -61,7 +61,7 @@ OPERATORS = {"auto": OPERATOR_SPH, "sph": OPERATOR_SPH, "renormalised": OPERATOR
 
 # -- volumes: V_i = m_i / rho_i --------------------------------------------------------------
 @physics
-def volumes_update(ins, outs, i, h, prm):
+def volumes_update(ins, outs, i, h, box, prm):
     """V_i = m_i / rho_i and 1/H_i (reads m, rho, H; writes vol, h_inv)."""
     m, rho, H = ins
     vol, h_inv = outs

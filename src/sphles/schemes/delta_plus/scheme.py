@@ -14,8 +14,10 @@ import numpy as np
 
 from ...engine import PARTICLE, Pass
 from ...kernels import kernel_id
-from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
-                    SIGNAL_VELOCITY, VELOCITY, Field, lattice_smoothing_length)
+from ...physics.passes import advance_update, copy_update
+from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
+                    PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
+                    lattice_smoothing_length)
 from .passes import (OPERATORS, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
                      rates_init, rates_pair, renormalisation_finish, renormalisation_init,
                      renormalisation_pair, volumes_update)
@@ -61,7 +63,12 @@ PASSES = (
          pair=renormalisation_pair, finish=renormalisation_finish),
     Pass("rates", _RATES_READS + ("du", "L"), ("drho", "force", "acc", "vsig"),
          neighbour_reads=_RATES_READS, init=rates_init, pair=rates_pair, finish=rates_finish),
-)
+    # the density's kicks: rho + drho h in place, its copy rho_half, rho_half + drho h
+    Pass("density_kick", ("rho", "drho"), ("rho",), shape=PARTICLE, update=advance_update),
+    Pass("density_save", ("rho",), ("rho_half",), shape=PARTICLE, update=copy_update),
+    Pass("density_predict", ("rho_half", "drho"), ("rho",), shape=PARTICLE,
+         update=advance_update),
+) + INTEGRATOR_PASSES
 
 #: A of du = -A U_ref H g.  Sun et al. (2017)'s CFL Ma (2h)^2 per step of CFL h / c_0 reads
 #: A = 2 here (uncertain by ~2: their h/dx = 2 against our 1.56); measured (docs/results.md)
@@ -146,13 +153,13 @@ def step(sim, dt):
     """Kick-drift-kick on v and rho; the drift with v + du (module docstring)."""
     be = sim.backend
     half = 0.5 * dt
-    be.kick(half)
-    be.advance("rho", "rho", "drho", half)           # rho^{n+1/2}, in place (re-sorted)
-    be.ale_drift(dt)
+    be.run_pass("kick", h=half)
+    be.run_pass("density_kick", h=half)              # rho^{n+1/2}, in place (re-sorted)
+    be.run_pass("ale_drift", h=dt)
     sim.update_neighbours()
-    be.kick(half, out="v_pred")
-    be.advance("rho_half", "rho")                    # scratch: formed after the re-sort
-    be.advance("rho", "rho_half", "drho", half)      # predicted rho^{n+1}, evaluated
+    be.run_pass("kick", velocity="v_pred", h=half)
+    be.run_pass("density_save")                      # scratch: formed after the re-sort
+    be.run_pass("density_predict", h=half)           # predicted rho^{n+1}, evaluated
     sim.evaluate("v_pred", dt=dt)
-    be.kick(half)
-    be.advance("rho", "rho_half", "drho", half)
+    be.run_pass("kick", h=half)
+    be.run_pass("density_predict", h=half)

@@ -110,7 +110,7 @@ def particle_volume(m, n, H):
 
 
 @physics(inline="always")
-def volumes_update(ins, outs, i, h, prm):
+def volumes_update(ins, outs, i, h, box, prm):
     """Reads mass, n, H; writes rho, vol, h_inv."""
     m, n, H = ins
     rho, vol, h_inv = outs
@@ -402,7 +402,7 @@ def shifting_finish(acc, ins, outs, i, prm):
 
 
 @physics(inline="always")
-def closure_shifting_update(ins, outs, i, h, prm):
+def closure_shifting_update(ins, outs, i, h, box, prm):
     H, vol, face_sum = ins
     (du,) = outs
     g = closure_gradient(row3(face_sum, i), vol[i])
@@ -455,7 +455,7 @@ def mitigation_finish(acc, ins, outs, i, prm):
 
 # -- the integrator's WCMFM kicks (PARTICLE passes; h the step) -------------------------------
 @physics(inline="always")
-def conservative_kick_update(ins, outs, i, h, prm):
+def conservative_kick_update(ins, outs, i, h, box, prm):
     """Reads m, v, force, mdot; writes mass, velocity (m, v or the predicted m_pred, v_pred)."""
     m, v, F, mdot = ins
     m_out, v_out = outs
@@ -464,7 +464,7 @@ def conservative_kick_update(ins, outs, i, h, prm):
 
 
 @physics(inline="always")
-def eulerian_predict_update(ins, outs, i, h, prm):
+def eulerian_predict_update(ins, outs, i, h, box, prm):
     """Reads m, v, force, mdot; writes m_pred, v_pred, m_half, P_half (h = dt)."""
     m, v, F, mdot = ins
     m_pred, v_pred, m_half, P_half = outs
@@ -474,7 +474,7 @@ def eulerian_predict_update(ins, outs, i, h, prm):
 
 
 @physics(inline="always")
-def eulerian_correct_update(ins, outs, i, h, prm):
+def eulerian_correct_update(ins, outs, i, h, box, prm):
     """Reads m_half, P_half, force, mdot; writes m, v, acc (h = dt)."""
     m_half, P_half, F, mdot = ins
     m, v, a = outs

@@ -16,8 +16,9 @@ from ...physics.mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS
                                    SHIFT_REMAPS, diffusion_eigenvalue)
 from ...physics.riemann import UPWIND_SWITCHES
 from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
-from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, POSITION, PREDICTED_VELOCITY, SHIFT,
-                    SIGNAL_VELOCITY, VELOCITY, Field, lattice_smoothing_length)
+from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
+                    PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
+                    lattice_smoothing_length)
 from . import passes as P
 
 
@@ -93,7 +94,7 @@ PASSES = (
          shape=PARTICLE, update=P.eulerian_predict_update),
     Pass("eulerian_correct", ("m_half", "P_half", "force", "mdot"), ("m", "v", "acc"),
          shape=PARTICLE, update=P.eulerian_correct_update),
-)
+) + INTEGRATOR_PASSES
 
 
 class SchemeParams(NamedTuple):
@@ -239,15 +240,15 @@ def step(sim, dt):
         # Lagrangian (ALE with shifting) with mass exchange: kick-drift-kick on m and
         # P = m v, the particles drifting with v + du after the first half kick
         be.run_pass("conservative_kick", h=half)
-        be.ale_drift(dt)
+        be.run_pass("ale_drift", h=dt)
         sim.update_neighbours()
         be.run_pass("conservative_kick", velocity="v_pred", mass="m_pred", h=half)
         sim.evaluate("v_pred", "m_pred", dt)
         be.run_pass("conservative_kick", h=half)
     else:
-        be.kick(half)
-        be.drift(dt)
+        be.run_pass("kick", h=half)
+        be.run_pass("drift", h=dt)
         sim.update_neighbours()
-        be.kick(half, out="v_pred")
+        be.run_pass("kick", velocity="v_pred", h=half)
         sim.evaluate("v_pred", dt=dt)
-        be.kick(half)
+        be.run_pass("kick", h=half)

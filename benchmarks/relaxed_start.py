@@ -1,4 +1,4 @@
-"""The relaxed Taylor-Green start (``case.relax_steps``, sphles.cases.relaxed) written as a
+"""The relaxed Taylor-Green start (``case.relax_steps``, sphles.relaxation) written as a
 snapshot, for reusing one start (several runs, or other rank counts, from one relaxation).
 
 The uniform fluid at rest from a random position in each lattice cell (``--jitter 1``)

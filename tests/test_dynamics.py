@@ -148,7 +148,7 @@ def test_relative_flux_pressure_removes_the_p_ref_force(cfg_factory):
 
 
 def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_path):
-    """case.relax_steps (sphles.cases.relaxed): the damped relaxation of a random arrangement
+    """case.relax_steps (sphles.relaxation): the damped relaxation of a random arrangement
     (each particle anywhere in its lattice cell) lowers the median face-closure error by more
     than 10x in 40 steps (measured at 8^3, N_ngb = 64: 0.12 -> ~0.005); the run's start has
     the Taylor-Green density at the particles (masses rho_TGV V_i: to the density solve's
@@ -156,14 +156,14 @@ def test_relaxed_start_orders_a_random_arrangement_and_samples_the_vortex(tmp_pa
     from pathlib import Path
     from conftest import load_script
     from sphles.cases import taylor_green_fields
-    from sphles.cases.relaxed import relax
+    from sphles.relaxation import relax
     from sphles.runner import make_simulation
     root = Path(__file__).resolve().parents[1]
     paper = root / "examples/taylor_green_paper.toml"
     sets = ["case.n=8", "scheme.n_ngb=64", "case.jitter=1.0", "run.threads=1",
             "run.progress_interval=1000"]
     cfg = load_config(paper, sets + ["case.relax_steps=40", "case.relax_damping=0.9"])
-    _, history = relax(cfg, 40, 0.9, every=20)
+    _, history = relax(Simulation, cfg, 40, 0.9, every=20)
     assert history[-1][1] < 0.1 * history[0][1]
     sim = Simulation(cfg)
     st = sim.state
@@ -199,11 +199,11 @@ def test_relaxed_start_of_delta_plus_sph_is_its_shifting_equilibrium():
     exactly (masses rho_TGV V_box / N, initial_fields' rho = m / (V_box / N)) with no net
     momentum, and the particles are the relaxed ones, not the jittered lattice."""
     from sphles.cases import taylor_green_fields
-    from sphles.cases.relaxed import relax
+    from sphles.relaxation import relax
     sets = ["case.n=12", "scheme.method=delta_plus_sph", "case.jitter=1.0", "run.threads=1",
             "run.progress_interval=1000", "case.relax_damping=0.9"]
     cfg = load_config(None, sets + ["case.relax_steps=40"])
-    _, history = relax(cfg, 40, 0.9, every=40, stream=io.StringIO())
+    _, history = relax(Simulation, cfg, 40, 0.9, every=40, stream=io.StringIO())
     assert history[-1][1] < history[0][1] / 3.0
     sim = Simulation(cfg)
     st = sim.state

@@ -5,9 +5,9 @@ import pytest
 
 from sphles import Simulation
 from sphles.cases import make_initial_state
-from sphles.physics.flux import _scaled_lab_jump, reconstruct_pair
-from sphles.physics.gradients import LIMITER_CONSTANTS
-from sphles.physics.riemann import UPWIND_CONSTANT, UPWIND_JUMP, hllc_lab_flux, kt_lab_flux
+from sphles.schemes.wcmfm.flux import _scaled_lab_jump, reconstruct_pair
+from sphles.schemes.wcmfm.gradients import LIMITER_CONSTANTS
+from sphles.schemes.wcmfm.riemann import UPWIND_CONSTANT, UPWIND_JUMP, hllc_lab_flux, kt_lab_flux
 
 from conftest import kinetic_energy, plane_wave_phase_speed
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from sphles import Simulation
-from sphles.physics.geometry import FOUR_PI_3, face_area, mls_inverse, pair_face_area
+from sphles.physics.geometry import FOUR_PI_3, mls_inverse
+from sphles.schemes.wcmfm.geometry import face_area, pair_face_area
 from sphles.physics.passes import separation
 
 

@@ -12,10 +12,10 @@ from sphles.cases import make_initial_state
 from sphles.config import ConfigError
 from sphles.diagnostics.energy import series_row
 from sphles.physics.eos import barotropic_internal_energy, barotropic_pressure
-from sphles.physics.flux import pair_flux
-from sphles.physics.geometry import face_closure_error, neighbour_factor
-from sphles.physics.gradients import positivity_factor
-from sphles.physics.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
+from sphles.schemes.wcmfm.flux import pair_flux
+from sphles.schemes.wcmfm.geometry import face_closure_error, neighbour_factor
+from sphles.schemes.wcmfm.gradients import positivity_factor
+from sphles.schemes.wcmfm.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
                                       stress_dot_area)
 from sphles.reference import GIZMO_RUNS, ensemble_mean, gizmo_series
 from sphles.schemes.wcmfm.scheme import make_params
@@ -87,7 +87,7 @@ def test_gizmo_viscous_component_against_the_two_point_flux_is_dropped():
 def test_harmonic_face_viscosity_where_one_side_has_no_eddy_viscosity(cfg_factory):
     """The paper configuration's face viscosity is the harmonic mean of eta + eta_SFS: a pair
     with eta_SFS = 0 on one side sees at most 2 eta, not eta + eta_SFS/2."""
-    from sphles.physics.viscosity import VISCOSITY_AVERAGES, face_viscosity
+    from sphles.schemes.wcmfm.viscosity import VISCOSITY_AVERAGES, face_viscosity
     cfg = load_config("examples/taylor_green_paper.toml")
     mode = VISCOSITY_AVERAGES[cfg.scheme.viscosity_average]
     eta = cfg.fluid.eta
@@ -154,7 +154,8 @@ def test_face_closure_error_of_a_one_sided_stencil_triggers_the_safeguards():
     """Neighbours only in a half-space (a free surface): FCE is large enough to ask for more
     neighbours; a full stencil gives zero."""
     from sphles.kernels import kernel_id, kernel_w
-    from sphles.physics.geometry import FCE_MORE_NEIGHBOURS, mls_inverse
+    from sphles.physics.geometry import mls_inverse
+    from sphles.schemes.wcmfm.geometry import FCE_MORE_NEIGHBOURS
     kid, H = kernel_id("wendland_c4"), 3.1
     g = np.arange(-3, 4, dtype=float)
     pts = np.array([(a, b, c) for a in g for b in g for c in g if 0 < a * a + b * b + c * c])

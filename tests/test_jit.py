@@ -9,7 +9,7 @@ import pytest
 from sphles.jit import real_variant
 from sphles.kernels import WENDLAND_C4, kernel_w_dw_inv
 from sphles.physics.passes import summary_terms
-from sphles.physics.viscosity import hll_viscous_weight
+from sphles.schemes.wcmfm.viscosity import hll_viscous_weight
 
 
 def test_float64_variant_is_the_function_itself():
@@ -90,7 +90,7 @@ def test_configuration_variant_is_the_generic_function_at_those_switches(frame, 
     run-time values of the switches it was specialised on (so the constants, not the
     arguments, decide)."""
     from sphles.kernels import KERNEL_IDS
-    from sphles.physics import flux
+    from sphles.schemes.wcmfm import flux
     kid = KERNEL_IDS["wendland_c4"]
     consts = (("prm.frame", frame), ("prm.riemann", riemann), ("prm.kid", kid),
               ("prm.visc_limit", visc_limit))
@@ -108,7 +108,7 @@ def test_constants_reach_the_callees_they_are_passed_to():
     constant of their own variants (the variant registry holds them)."""
     from sphles import jit
     from sphles.kernels import KERNEL_IDS, kernel_w_dw_inv
-    from sphles.physics import flux
+    from sphles.schemes.wcmfm import flux
     kid = KERNEL_IDS["cubic_spline"]
     real_variant(flux.pair_flux, numba.float64, (("prm.kid", kid),))
     assert any(key[:3] == (kernel_w_dw_inv.py_func, "float64", (("kid", kid),))
@@ -144,7 +144,7 @@ def test_inlined_physics_functions_take_at_most_30_parameters_and_variants_keep_
     refuses); the configuration variants of an inlined function are inlined too."""
     import inspect
     from sphles import jit
-    from sphles.physics import flux
+    from sphles.schemes.wcmfm import flux
     import sphles.schemes.wcmfm.passes  # noqa: F401  (registers force_pair)
     inlined = [f for f, d in jit._PHYSICS.items() if d.targetoptions.get("inline") == "always"]
     assert flux.pair_flux.py_func in inlined

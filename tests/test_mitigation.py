@@ -1,4 +1,4 @@
-"""Noise mitigation (physics/mitigation.py, docs/method.md section 6c): particle shifting in
+"""Noise mitigation (schemes/wcmfm/mitigation.py, docs/method.md section 6c): particle shifting in
 an ALE frame and density diffusion.  Conservation, invariance, the linear-field correction,
 what shifting does to a disordered arrangement and the 2-D Taylor-Green decay."""
 import math
@@ -9,9 +9,9 @@ import pytest
 from sphles import Simulation
 from sphles.cases import make_initial_state
 from sphles.config import ConfigError
-from sphles.physics.mitigation import SHIFT_REMAP_DONOR as DONOR
-from sphles.physics.mitigation import SHIFT_REMAP_LINEAR as LINEAR
-from sphles.physics.mitigation import mitigation_pair
+from sphles.schemes.wcmfm.mitigation import SHIFT_REMAP_DONOR as DONOR
+from sphles.schemes.wcmfm.mitigation import SHIFT_REMAP_LINEAR as LINEAR
+from sphles.schemes.wcmfm.mitigation import mitigation_pair
 from sphles.schemes.wcmfm.scheme import make_params, mass_exchange
 from sphles.sfs import get_model
 
@@ -251,7 +251,7 @@ def test_diffusion_eigenvalue_is_the_largest_of_the_lattice_operator():
     on a periodic 8^3 lattice (N_ngb = 64: the support stays within half the box): the
     largest eigenvalue of 2 sum_j V_j G_ij (rho_j - rho_i) in units of 1/dx^2."""
     from sphles.kernels import kernel_id, kernel_w_dw
-    from sphles.physics.mitigation import diffusion_eigenvalue
+    from sphles.schemes.wcmfm.mitigation import diffusion_eigenvalue
     kid, n, n_ngb = kernel_id("wendland_c4"), 8, 64
     H = (3.0 * n_ngb / (4.0 * math.pi)) ** (1.0 / 3.0)
     idx = np.array(np.meshgrid(*[np.arange(n)] * 3, indexing="ij")).reshape(3, -1).T

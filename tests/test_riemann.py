@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from sphles.physics.riemann import (hllc_star, interface_pressure, kt_momentum_flux,
+from sphles.schemes.wcmfm.riemann import (hllc_star, interface_pressure, kt_momentum_flux,
                                     pressure_cap, scaled_jump_velocities,
                                     upwind_factor, UPWIND_CONSTANT, UPWIND_JUMP)
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from sphles.physics.viscosity import (deviatoric_stress, face_velocity_gradient,
+from sphles.schemes.wcmfm.viscosity import (deviatoric_stress, face_velocity_gradient,
                                       face_viscosity, limit_viscous_force,
                                       viscous_face_force)
 

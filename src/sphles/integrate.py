@@ -18,7 +18,8 @@ from .backends import backend_class
 from .backends.base import NeighbourRadiusError
 from .cases import make_initial_state, particle_count
 from .config import Config, ConfigError
-from .parallel import threads_per_rank, world
+from .parallel import rank_rows, threads_per_rank, world
+from .relaxation import relaxed_taylor_green
 from .schemes import get_scheme, lattice_smoothing_length
 from .sfs import eddy_viscosity_pass, get_model
 from .state import DTYPES, ParticleState
@@ -53,10 +54,10 @@ class Simulation:
             # each rank builds only its share of the lattice (the same rows of the same
             # state); an impossible configuration is refused on every rank alike
             _n_total = particle_count(cfg)
-            st = collective(comm, make_initial_state, cfg,
+            st = collective(comm, self._initial_state, cfg,
                              rank_rows(_n_total, comm.rank, comm.size))
         else:
-            st = make_initial_state(cfg) if state is None else state
+            st = self._initial_state(cfg) if state is None else state
         self.box = np.asarray(st.box, dtype=np.float64)
         self.scheme = scheme = get_scheme(cfg.scheme.method)
         self.sfs_model = get_model(cfg.sfs.model)
@@ -103,6 +104,14 @@ class Simulation:
         self.update_neighbours(force=True)
         self.evaluate("v")
         self._summarise()
+
+    @classmethod
+    def _initial_state(cls, cfg, rows=None):
+        """The case's particles (``rows``: this rank's ids), after the relaxation phase
+        where case.relax_steps asks for one (a run of this class, sphles.relaxation)."""
+        if cfg.case.relax_steps > 0:
+            return relaxed_taylor_green(cls, cfg, rows)
+        return make_initial_state(cfg, rows)
 
     # -- host views --------------------------------------------------------------------------
     def host(self, *names):
@@ -268,11 +277,6 @@ def collective(comm, fn, *args):
     if first is not None:
         raise ConfigError(first)
     return out
-
-
-def rank_rows(n, rank, size):
-    """Rows [a, b) of an n-row table that rank ``rank`` of ``size`` reads or starts with."""
-    return n * rank // size, n * (rank + 1) // size
 
 
 __all__ = ["Simulation", "SimulationError", "collective", "rank_rows"]

@@ -20,7 +20,8 @@ import numba
 #: them, so editing them keeps the compiled cache.
 HOST_ONLY = {"cli.py", "study.py", "report.py", "runner.py", "plots.py", "analysis_plots.py",
              "reference.py", "diagnostics/analyze.py", "io/yt_dataset.py", "parallel.py",
-             "backends/distributed.py", "backends/distributed_cuda.py", "io/gather.py"}
+             "backends/distributed.py", "backends/distributed_cuda.py", "io/gather.py",
+             "relaxation.py"}
 
 
 def _source_hash():

@@ -185,3 +185,8 @@ def global_median(comm, a):
     if n % 2:
         return kth(n // 2)
     return 0.5 * (kth(n // 2 - 1) + kth(n // 2))
+
+
+def rank_rows(n, rank, size):
+    """Rows [a, b) of an n-row table that rank ``rank`` of ``size`` reads or starts with."""
+    return n * rank // size, n * (rank + 1) // size

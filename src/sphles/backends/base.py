@@ -9,8 +9,8 @@ loop per pass shape; it names no scheme and no pass.  The operations:
   ``restore_neighbours(state)`` (for exact resume; a backend supplies ``_rebuild_at``);
 - passes: ``run_pass(name, velocity="v", mass="m", h=0.0, params=None)``: the pass ``name``
   with its placeholders bound to the named velocity and mass fields, ``h`` the scalar a
-  particle pass takes (a kick's step), ``params`` a record in place of the run's (a force
-  pass's rates for a step dt); returns the failures of an iterated pass (0 otherwise);
+  particle pass takes (a kick's step), ``params`` a record in place of the run's (one made
+  for the step being taken); returns the failures of an iterated pass (0 otherwise);
 - the integrator's kicks and drifts are passes too (``schemes.base.INTEGRATOR_PASSES``);
   ``scale(name, factor)`` damps a field (the relaxed start's velocities, on the CPU);
 - reductions: ``summary()`` (sums, minima and maxima of ``engine.SERIES_*``: the series row,

@@ -164,7 +164,7 @@ def gather_loop(init, pair, finish, kid):
     particle i, ``acc = init``, ``pair`` over i's list, ``finish`` stores i's outputs.
     The kernel id reaches ``pair`` as a compile-time constant: with a run-time id the
     kernel's branches keep LLVM from vectorising the neighbour loop (measured 3-4x slower
-    for delta+-SPH's renormalisation pass)."""
+    for a gather of kernel-gradient moments)."""
     return _generated_loop(_loop_name(GATHER, (init, pair, finish), kid), _GATHER_LOOP,
                            {"init": init, "pair": pair, "finish": finish, "KID": int(kid)},
                            {"body": _GATHER_BODY})

@@ -15,7 +15,7 @@ Each rank owns a contiguous range of the cells along the Morton curve of the nei
    within the search radius at the build);
 4. the list is built over owned + ghost particles with rows for the owned ones, on the
    global grid, ordered within cells by id, so a row holds the same particles in the same
-   order as on one process: the density and gradient sums are bit-for-bit those of a single
+   order as on one process: the sums of a gather pass are bit-for-bit those of a single
    process.  An antisymmetric pass evaluates a pair with a ghost on both ranks, with operands
    in id order (bit-for-bit antisymmetric); its accumulation order differs from one
    process's, so its results agree to round-off.

@@ -172,9 +172,7 @@ def particle_count(cfg):
 
 
 def make_initial_state(cfg, rows=None):
-    """The initial particles of ``cfg.case.name`` (``rows = (a, b)``: ids a..b-1 only);
-    with case.relax_steps > 0 on the relaxed arrangement (cases.relaxed)."""
-    if cfg.case.relax_steps > 0:
-        from .relaxed import relaxed_taylor_green
-        return relaxed_taylor_green(cfg, rows)
+    """The initial particles of ``cfg.case.name`` (``rows = (a, b)``: ids a..b-1 only), on
+    the lattice: a relaxed start (case.relax_steps > 0) is a run's first phase
+    (:mod:`sphles.relaxation`, which ``integrate.Simulation`` runs)."""
     return CASES[cfg.case.name](cfg, rows)

@@ -72,6 +72,15 @@ def filter_width(H, f):
 
 # -- time step (docs/method.md section 6) --------------------------------------------------
 @physics
+def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
+    """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =
+    c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6); rinv = 1/r."""
+    w = (dvx * dx + dvy * dy + dvz * dz) * rinv
+    return c_sum - min(0.0, w)
+
+
+
+@physics
 def particle_timestep(vol, vsig, rho, eta_sfs, H, courant, eta, diffusion):
     """dt_i = C dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i / (eta + eta_SFS,i);
     dx_i = V_i^(1/3).  The run's step is the minimum over the particles.

@@ -84,7 +84,7 @@ class Scheme:
     backends: tuple = ("cpu", "cuda")
     initial_fields: Callable | None = None   # (cfg, state, n_total, box) -> {name: array}
     #: The volume that turns a density sampled at the particles into their masses
-    #: (m_i = rho(x_i) V_i: the relaxed start, cases.relaxed): "kernel", the scheme's own
+    #: (m_i = rho(x_i) V_i: the relaxed start, sphles.relaxation): "kernel", the scheme's own
     #: particle volume (WCMFM's V_i = 1 / sum_j W_ij, from which it computes the density),
     #: or "lattice", V_box / N (a scheme whose initial_fields carries rho = m / (V_box / N))
     start_volume: str = "kernel"

@@ -38,11 +38,10 @@ import math
 from ...jit import physics
 from ...kernels import kernel_w_f_inv
 from ...physics.eos import barotropic_pressure, sound_speed
-from ...physics.flux import signal_velocity
 from ...physics.geometry import mls_apply, mls_inverse
-from ...physics.mitigation import DELTA_PLUS_N, DELTA_PLUS_R, shift_reference_weight_inv, \
-    shift_velocity
-from ...physics.passes import row9
+from ...physics.passes import row9, signal_velocity
+from ...physics.shifting import (DELTA_PLUS_N, DELTA_PLUS_R, shift_reference_weight_inv,
+                                 shift_velocity)
 
 #: K of the Monaghan-Cleary viscous term in three dimensions, 2 (d + 2)
 VISCOUS_K_3D = 10.0

@@ -10,15 +10,17 @@ from ...engine import CONVERGED, ITERATE
 from ...jit import physics
 from ...kernels import kernel_w_dh, kernel_w_dh_inv, kernel_w_inv
 from ...physics.eos import barotropic_pressure, sound_speed
-from ...physics.flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux, signal_velocity
-from ...physics.geometry import (effective_neighbour_number, face_closure_error, mls_apply,
-                                 mls_inverse, neighbour_factor, smoothing_length_update)
-from ...physics.gradients import (gradient_limiter_factor, limiter_allowance, limiter_alpha,
-                                  norm3, positivity_factor)
-from ...physics.mitigation import (SHIFT_NONE, closure_gradient, mitigation_state, shift_init,
-                                   shift_pair, shift_reference_weight_inv, shift_velocity)
-from ...physics.mitigation import mitigation_pair as mitigation_exchange
-from ...physics.passes import conservative_kick, row3, row6, row9, store_row1_row3
+from ...physics.geometry import mls_apply, mls_inverse
+from ...physics.passes import (conservative_kick, row3, row6, row9, signal_velocity,
+                               store_row1_row3)
+from ...physics.shifting import shift_reference_weight_inv, shift_velocity
+from .flux import FRAME_EULERIAN, eulerian_signal_velocity, pair_flux
+from .geometry import (effective_neighbour_number, face_closure_error, neighbour_factor,
+                       smoothing_length_update)
+from .gradients import (gradient_limiter_factor, limiter_allowance, limiter_alpha, norm3,
+                        positivity_factor)
+from .mitigation import SHIFT_NONE, closure_gradient, mitigation_state, shift_init, shift_pair
+from .mitigation import mitigation_pair as mitigation_exchange
 
 
 # -- density: the H solve (docs/method.md section 1), an ITERATED pass ----------------------
@@ -375,7 +377,7 @@ def forces_finish(acc, ins, outs, i, prm):
                  m, force, mdot, vsig, a, closure, face_sum)
 
 
-# -- shifting: du_i of the law prm.shift_law (physics/mitigation.py) --------------------------
+# -- shifting: du_i of the law prm.shift_law (schemes/wcmfm/mitigation.py) --------------------------
 # 'shifting' (GATHER: the lind and delta_plus laws, a sum over the neighbours within H_i):
 # reads x, H, h_inv, vol; 'closure_shifting' (PARTICLE: the closure law, from sum_j A_ij of the
 # force pass): reads H, vol, face_sum; both write du
@@ -411,7 +413,7 @@ def closure_shifting_update(ins, outs, i, h, box, prm):
 
 
 # -- the mitigation pass (ANTISYMMETRIC): the shifting and density-diffusion exchange added
-# to F_i and dm_i/dt (physics/mitigation.py); reads x, ids, H, h_inv, vol, rho, velocity, B,
+# to F_i and dm_i/dt (schemes/wcmfm/mitigation.py); reads x, ids, H, h_inv, vol, rho, velocity, B,
 # grad_rho, du, J, mass, force, mdot; a's share: the momentum (3) and mass exchanged, b's
 # their negatives
 MITIGATION_MIRROR = "----"

@@ -10,12 +10,12 @@ from typing import NamedTuple
 
 from ...engine import ANTISYMMETRIC, ITERATED, PARTICLE, Pass
 from ...kernels import kernel_id
-from ...physics.flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
-from ...physics.gradients import LIMITER_CONSTANTS
-from ...physics.mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE,
+from .flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
+from .gradients import LIMITER_CONSTANTS
+from .mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE,
                                    SHIFT_REMAPS, diffusion_eigenvalue)
-from ...physics.riemann import UPWIND_SWITCHES
-from ...physics.viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
+from .riemann import UPWIND_SWITCHES
+from .viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
                     PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
                     lattice_smoothing_length)
@@ -41,7 +41,7 @@ FIELDS = (
     Field("h_inv", 1, "derived", doc="1/H (the pair loops multiply by it)"),
     Field("kappa", 1, "derived", snapshot="ConditionNumber", doc="condition number of E"),
     Field("fce", 1, "derived", snapshot="FaceClosureError",
-          doc="face closure error (physics.geometry.face_closure_error)"),
+          doc="face closure error (schemes/wcmfm/geometry.py: face_closure_error)"),
     Field("B", 6, "derived", doc="MLS matrix E^-1 (symmetric 6-tuple)"),
     Field("grad_rho", 3, "derived", doc="limited density gradient"),
     Field("grad_p", 3, "derived", doc="limited pressure gradient"),
@@ -78,7 +78,7 @@ PASSES = (
          shape=ANTISYMMETRIC, neighbour_reads=_FORCE_READS, side=P.forces_side,
          init=P.forces_init, pair=P.forces_pair, finish=P.forces_finish,
          mirror=P.FORCE_MIRROR, maxima=1),
-    # noise mitigation (scheme.shifting, scheme.density_diffusion; physics/mitigation.py)
+    # noise mitigation (scheme.shifting, scheme.density_diffusion; schemes/wcmfm/mitigation.py)
     Pass("shifting", ("x", "H", "h_inv", "vol"), ("du",), neighbour_reads=("x", "vol"),
          init=P.shifting_init, pair=P.shifting_pair, finish=P.shifting_finish),
     Pass("closure_shifting", ("H", "vol", "face_sum"), ("du",), shape=PARTICLE,
@@ -178,7 +178,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
 
 def mass_exchange(params):
     """Whether particles exchange mass: the Eulerian frame, or a mitigation of
-    physics/mitigation.py (the integrator then kicks m and P = m v)."""
+    schemes/wcmfm/mitigation.py (the integrator then kicks m and P = m v)."""
     return (params.frame == FRAME_EULERIAN or params.shift_law != SHIFT_NONE
             or params.density_diffusion > 0.0)
 

@@ -1,5 +1,6 @@
 """Noise mitigation beyond the paper: particle shifting (an ALE frame) and density diffusion
-for WCMFM (docs/method.md section 6c).
+for WCMFM (docs/method.md section 6c; the shifting velocity's law and cap, shared with
+delta+-SPH: :mod:`sphles.physics.shifting`).
 
 Both move mass across the faces of the MFM particles, so both are written as one antisymmetric
 pairwise exchange of mass and momentum over the face A_ij (the *mitigation* pass, after the
@@ -33,8 +34,9 @@ order, as the force pass does: mass and momentum are conserved to round-off.
 """
 import math
 
-from ..jit import physics
-from ..kernels import kernel_w_dw, kernel_w_dw_inv, kernel_w_inv
+from ...jit import physics
+from ...kernels import kernel_w_dw, kernel_w_dw_inv
+from ...physics.shifting import DELTA_PLUS_R
 from .geometry import pair_face_area
 
 SHIFT_NONE = 0
@@ -54,11 +56,6 @@ SHIFT_COEFFICIENTS = {SHIFT_NONE: 0.0, SHIFT_LIND: 0.5, SHIFT_DELTA_PLUS: 0.25,
 SHIFT_REMAP_DONOR = 1
 SHIFT_REMAP_LINEAR = 2
 SHIFT_REMAPS = {"donor": SHIFT_REMAP_DONOR, "linear": SHIFT_REMAP_LINEAR}
-#: anti-clustering constants of delta+-SPH (Sun et al. 2017)
-DELTA_PLUS_R = 0.2
-DELTA_PLUS_N = 4
-
-
 def diffusion_eigenvalue(kid, H):
     """Lambda: the largest eigenvalue of the density-diffusion operator on a cubic lattice in
     units of c h / dx^2 (per unit delta; docs/method.md section 6c): the largest over the
@@ -103,31 +100,6 @@ def shift_pair(acc, law, kid, dx, dy, dz, r2, hinv, vol_j, w_ref_inv):
         q2 = q * q
         c *= 1.0 + DELTA_PLUS_R * (q2 * q2)
     return (acc[0] + c * dx, acc[1] + c * dy, acc[2] + c * dz)
-
-
-@physics
-def shift_reference_weight_inv(kid, vol, hinv):
-    """1 / W(dx_i, H_i), dx_i = V_i^(1/3) (the particle spacing of delta+-SPH)."""
-    w = kernel_w_inv(kid, vol ** (1.0 / 3.0), hinv)
-    if w > 0.0:
-        return 1.0 / w
-    return 0.0
-
-
-@physics
-def shift_velocity(g, H, coefficient, u_max):
-    """du_i = -A U_ref H_i g_i (``coefficient`` = A U_ref), its magnitude capped at u_max =
-    U_ref: a strongly disordered start (or delta_plus's anti-clustering weight, up to ~10 for
-    pairs at half the spacing) would otherwise shift faster than the flow moves."""
-    s = -coefficient * H
-    ux = s * g[0]
-    uy = s * g[1]
-    uz = s * g[2]
-    u2 = ux * ux + uy * uy + uz * uz
-    if u2 > u_max * u_max:
-        f = u_max / math.sqrt(u2)
-        return (f * ux, f * uy, f * uz)
-    return (ux, uy, uz)
 
 
 @physics

@@ -9,7 +9,7 @@ eq. B4-B5), with the constants selected by ``slope_limiter_tolerance`` (docs/met
 """
 import math
 
-from ..jit import physics
+from ...jit import physics
 
 #: Constants per slope_limiter_tolerance: (alpha factor, s for v and p, psi1, psi2).
 #: Tolerance 0 doubles alpha and runs the pairwise limiter with psi1 = psi2 = 0 (each face

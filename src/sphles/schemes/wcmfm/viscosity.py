@@ -4,7 +4,7 @@ Velocity gradients J are 9-tuples in row-major order, J[3 a + b] = d v_a / d x_b
 """
 import math
 
-from ..jit import physics
+from ...jit import physics
 
 #: Face combinations of the two particles' viscosities (``[scheme] viscosity_average``).
 VISCOSITY_AVERAGES = {"arithmetic": 0, "harmonic": 1}

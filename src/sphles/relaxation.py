@@ -1,4 +1,5 @@
-"""The Taylor-Green vortex on a relaxed disordered arrangement (``case.relax_steps``).
+"""The relaxed start: a phase the driver runs before the vortex is set
+(``case.relax_steps``), the Taylor-Green vortex then sampled on the relaxed arrangement.
 
 The lattice start breaks up under the vortex's strain at t ~ 1-1.5, and that break-up is the
 early dissipation burst of every WCMFM run from the lattice; a jittered start has no lattice
@@ -12,28 +13,33 @@ scheme's ``start_volume``) so that the start's density is the vortex's at the pa
 
 Under MPI the relaxation is itself a distributed run of the same ranks, and every rank then
 receives the relaxed particles of its rows of ids (the rows every rank starts with).
+
+The relaxation steps a simulation of the class it is given (``integrate.Simulation``, which
+runs this phase when a configuration asks for it): this module imports neither the driver
+nor is it imported by the cases, so the cases build initial conditions only.
 """
 import sys
 import time
 
 import numpy as np
 
-from ..state import ParticleState
+from .backends.distributed import pack_columns, unpack_columns
+from .cases import taylor_green_fields
+from .parallel import global_median, rank_rows
+from .state import ParticleState
 
 
-def relax(cfg, steps, damping, every=0, stream=None):
+def relax(simulation, cfg, steps, damping, every=0, stream=None):
     """Damped relaxation of the uniform fluid at rest on ``cfg``'s jittered lattice (its
     fluid at eta = 0, its scheme, no SFS model, the CPU backend; on every MPI rank of the
-    run when there are several): v <- damping v after each of ``steps`` steps.  Returns the
-    Simulation and the progress rows (step, median face-closure error, relative spread of
-    the particle volumes), printed (by rank 0) to ``stream`` every ``every`` steps (0: no
-    output)."""
-    from ..integrate import Simulation      # integrate imports cases
-    from ..parallel import global_median
+    run when there are several), a run of the class ``simulation`` (``integrate.
+    Simulation``): v <- damping v after each of ``steps`` steps.  Returns the simulation and
+    the progress rows (step, median face-closure error, relative spread of the particle
+    volumes), printed (by rank 0) to ``stream`` every ``every`` steps (0: no output)."""
     rest = cfg.replace(["case.name=uniform", "case.relax_steps=0", "fluid.eta=0.0",
                         "sfs.filter_width=0.0", "run.backend=cpu",
                         "case.velocity_offset=[0.0, 0.0, 0.0]"])
-    sim = Simulation(rest)
+    sim = simulation(rest)
     comm = sim.comm
     out = sys.stdout if stream is None else stream
     t0 = time.perf_counter()
@@ -63,8 +69,6 @@ def _own_rows(sim, rows, names):
     comm = sim.comm
     if not comm.parallel:
         return arrays
-    from ..backends.distributed import pack_columns, unpack_columns
-    from ..integrate import rank_rows
     ids = arrays[-1]
     firsts = np.array([rank_rows(sim.n, r, comm.size)[0] for r in range(1, comm.size)])
     dest = np.searchsorted(firsts, ids, side="right")
@@ -83,7 +87,6 @@ def taylor_green_on(sim, cfg, rows=None):
     under MPI): masses rho_TGV V_i with V_i the scheme's ``start_volume``, the sampled
     field's net momentum (~1e-5 of sum |m v| at 24^3; the lattice has none) removed, then
     case.velocity_offset added."""
-    from . import taylor_green_fields
     x, H, vol, ids = _own_rows(sim, rows, ("x", "H", "vol", "ids"))
     order = np.argsort(ids, kind="stable")
     x, H, vol, ids = x[order], H[order], vol[order], ids[order]
@@ -98,10 +101,11 @@ def taylor_green_on(sim, cfg, rows=None):
                          np.asarray(sim.box, dtype=np.float64))
 
 
-def relaxed_taylor_green(cfg, rows=None, stream=None):
+def relaxed_taylor_green(simulation, cfg, rows=None, stream=None):
     """The Taylor-Green start of ``cfg`` on the arrangement relaxed for case.relax_steps
-    steps (progress every tenth of them); ``rows``: this MPI rank's ids."""
+    steps (progress every tenth of them) by a run of the class ``simulation``; ``rows``:
+    this MPI rank's ids."""
     c = cfg.case
-    sim, _ = relax(cfg, c.relax_steps, c.relax_damping, every=max(1, c.relax_steps // 10),
-                   stream=stream)
+    sim, _ = relax(simulation, cfg, c.relax_steps, c.relax_damping,
+                   every=max(1, c.relax_steps // 10), stream=stream)
     return taylor_green_on(sim, cfg, rows)

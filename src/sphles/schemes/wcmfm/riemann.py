@@ -7,7 +7,7 @@ form (flux.pair_flux; docs/method.md section 0).
 """
 import math
 
-from ..jit import physics
+from ...jit import physics
 
 
 @physics

@@ -12,8 +12,8 @@ Particle data are passed as tuples:
 """
 import math
 
-from ..jit import physics
-from ..kernels import kernel_w_dw_inv
+from ...jit import physics
+from ...kernels import kernel_w_dw_inv
 from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
@@ -217,14 +217,6 @@ def _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, dvx, dvy, dvz, eta_f, visc_limit
                                         dt_inv)
     return viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx * rinv, dy * rinv, dz * rinv, r,
                               eta_f, Ax, Ay, Az, visc_limit, (1e-8 * c_s) ** 2)
-
-
-@physics
-def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
-    """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =
-    c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6); rinv = 1/r."""
-    w = (dvx * dx + dvy * dy + dvz * dz) * rinv
-    return c_sum - min(0.0, w)
 
 
 @physics

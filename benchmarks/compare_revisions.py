@@ -3,9 +3,10 @@ only ratios measured side by side mean anything).
 
     python benchmarks/compare_revisions.py BASE_REV [--n 32] [--rounds 3] [--in-process]
 
-Checks BASE_REV out into a temporary git worktree, then alternates ``sphles bench --json``
-of the base and of this working tree (ABAB...), each in its own process with its own numba
-cache, and prints the medians of seconds per step and their ratio.
+Checks BASE_REV out into a temporary git worktree, then alternates the measurement of
+``sphles bench`` (median seconds per step of 3 blocks; ``--set`` overrides the
+configuration) for the base and for this working tree (ABAB...), each in its own process
+with its own numba cache, and prints the medians of seconds per step and their ratio.
 
 ``--in-process`` imports the base revision as a second package (``sphles_base``: the
 package uses relative imports only) into the same process as this tree, builds the same
@@ -30,13 +31,35 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bench(src, n, steps, out):
+_BENCH = """
+import json, statistics, sys, time
+from sphles import load_config
+from sphles.integrate import Simulation
+sim = Simulation(load_config(None, {over!r}))
+sim.step()
+blocks, passes = [], []
+for _ in range(3):
+    sim.timings.clear()
+    t0 = time.perf_counter()
+    for _ in range({steps}):
+        sim.step()
+    blocks.append((time.perf_counter() - t0) / {steps})
+    passes.append({{k: v / {steps} for k, v in sim.timings.items()}})
+keys = sorted({{k for p in passes for k in p}})
+json.dump({{"cases": [{{"seconds_per_step": statistics.median(blocks),
+            "seconds_per_pass": {{k: statistics.median(p.get(k, 0.0) for p in passes)
+                                 for k in keys}}}}]}}, open({out!r}, "w"))
+"""
+
+
+def bench(src, n, steps, out, overrides=()):
+    """Median seconds per step (3 blocks of ``steps``) of the Taylor-Green case of ``n`` in
+    a process of its own, the revision at ``src`` (``sphles bench``'s measurement; with
+    ``overrides``, the configuration overrides)."""
     env = dict(os.environ, PYTHONPATH=str(src))
-    code = ("import sys; from sphles.cli import main; "
-            f"sys.exit(main(['bench', '--n', '{n}', '--steps', '{steps}', '--repeats', '3', "
-            f"'--json', '{out}']))")
-    subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                   stdout=subprocess.DEVNULL, cwd=src.parent)
+    over = [f"case.n={n}", *overrides]
+    subprocess.run([sys.executable, "-c", _BENCH.format(over=over, steps=steps, out=str(out))],
+                   env=env, check=True, stdout=subprocess.DEVNULL, cwd=src.parent)
     case = json.loads(Path(out).read_text())["cases"][0]
     return case["seconds_per_step"], case["seconds_per_pass"]
 
@@ -83,13 +106,11 @@ def main():
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--threads", type=int, default=0, help="threads (in-process; 0: all)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="a configuration override for both revisions (with --in-process; "
-                        "e.g. scheme.method=\"delta_plus_sph\"), repeatable")
+                   help="a configuration override for both revisions (e.g. "
+                        "scheme.method=\"delta_plus_sph\"), repeatable")
     p.add_argument("--in-process", action="store_true",
                    help="both revisions in one process, single steps alternated")
     a = p.parse_args()
-    if a.set and not a.in_process:
-        p.error("--set needs --in-process")
     if a.in_process:
         with tempfile.TemporaryDirectory() as tmp:
             wt = Path(tmp) / "base"
@@ -126,7 +147,8 @@ def main():
             res = {"base": [], "head": []}
             for r in range(a.rounds):
                 for name, src in (("base", wt / "src"), ("head", ROOT / "src")):
-                    sps, passes = bench(src, a.n, a.steps, Path(tmp) / f"{name}{r}.json")
+                    sps, passes = bench(src, a.n, a.steps, Path(tmp) / f"{name}{r}.json",
+                                        a.set)
                     res[name].append(sps)
                     print(f"round {r}: {name} {sps:.4f} s/step  "
                           + "  ".join(f"{k} {v:.4f}" for k, v in sorted(passes.items())),

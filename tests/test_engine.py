@@ -235,3 +235,54 @@ def test_backends_import_no_scheme_and_name_no_scheme_or_pass():
         words = {w.lower() for w in words}
         assert not words & {n.lower() for n in names}, (m, words & names)
         assert not words & passes, (m, words & passes)
+
+
+# -- the worked example of docs/extending.md, run as written ----------------------------------
+def _documented_pass(tmp_path):
+    """The first python block of docs/extending.md, imported as a module of its own (a file:
+    numba's cache and the GPU's source variants read functions from their files)."""
+    import importlib.util
+    import re
+    text = (SRC.parents[1] / "docs" / "extending.md").read_text()
+    block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    path = tmp_path / "drag_pass.py"
+    path.write_text(block)
+    spec = importlib.util.spec_from_file_location("drag_pass", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("kind", ["cpu", "cuda"])
+def test_the_documented_antisymmetric_pass(tmp_path, kind):
+    """docs/extending.md's drag: F_i = -gamma sum_j W(r_ij, (H_i + H_j)/2) (v_i - v_j) over
+    r_ij < max(H_i, H_j), against brute force; momentum conserved to round-off."""
+    if kind == "cuda":
+        pytest.importorskip("numba.cuda")
+        from numba import cuda
+        if not (numba.config.ENABLE_CUDASIM or cuda.is_available()):
+            pytest.skip("no CUDA device and NUMBA_ENABLE_CUDASIM=0")
+    mod = _documented_pass(tmp_path)
+    from sphles.kernels import kernel_w
+    be = _backend(kind)
+    sch = be.scheme
+    be2 = type(be)(be.params, be.box_array, be.n, np.float64, 0.1, sch,
+                   sch.passes + (mod.DRAG_PASS,))
+    host = be.to_host(["x", "v", "m", "H", "ids"])
+    be2.upload(host)
+    be2.upload({"force": np.zeros((be.n, 3))})
+    be2.update_neighbours(force=True)
+    be2.run_pass("drag")
+    out = be2.to_host(["x", "v", "H", "ids", "force"])
+    o = np.argsort(out["ids"])
+    x, v, H, F = (np.array(out[k])[o] for k in ("x", "v", "H", "force"))
+    d = x[None, :, :] - x[:, None, :]
+    d -= 2 * np.pi * np.round(d / (2 * np.pi))
+    r = np.sqrt((d ** 2).sum(axis=2))
+    near = (r < np.maximum(H[:, None], H[None, :])) & (r > 0)
+    Hm = 0.5 * (H[:, None] + H[None, :])
+    W = np.where(near, np.vectorize(lambda q, h: kernel_w(be.params.kid, q, h))(r, Hm), 0.0)
+    ref = -mod.DRAG * (W[:, :, None] * (v[:, None, :] - v[None, :, :])).sum(axis=1)
+    assert np.max(np.abs(ref)) > 0
+    assert np.max(np.abs(F - ref)) < 1e-12 * np.max(np.abs(ref))
+    assert np.max(np.abs(F.sum(axis=0))) < 1e-14 * np.abs(F).sum()

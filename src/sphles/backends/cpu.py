@@ -146,7 +146,7 @@ def {name}(x, box, start, end, nbr, ins, outs, prm, lo, hi):
         i = np.int64(p)         # signed: the pair functions mix i and j
         acc = init(ins, i, prm)
         for k in range(start[i], end[i]):
-            j = nbr[k]
+            j = np.int64(nbr[k])
             dx, dy, dz, r2 = separation(x, i, j, box)
             acc = pair(acc, ins, i, j, dx, dy, dz, r2, prm, KID)
         finish(acc, ins, outs, i, prm)

@@ -38,7 +38,7 @@ GPUS = {
 #: force3 mdot vsig acc3 closure; per-particle passes and the kicks about 40 reals in all.
 PASS_REALS = {"density": 1.3 * (5 + 2), "gradients": 8 + 24, "forces": 35 + 9, "other": 40}
 #: Kernel whose instruction count stands for each pair pass.
-PAIR_KERNEL = {"density": "density", "gradients": "gradients", "forces": "forces"}
+PAIR_KERNEL = {"density": "wcmfm.density", "gradients": "wcmfm.gradients", "forces": "wcmfm.forces"}
 #: Interacting pairs per particle and pair evaluation (the gather walks visit both orders),
 #: candidates per interacting pair of the device walk (measured, docs/performance.md).
 INTERACTING = 128.0

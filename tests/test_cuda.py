@@ -115,7 +115,7 @@ def test_a_grid_rebuild_inside_the_step_keeps_the_predicted_state_in_order():
     gpu.update_neighbours()
     be.run_pass("kick", velocity="v_pred", h=half)
     x_before = be.to_host(["x"])["x"].copy()
-    be._build(be.R * 1.25)                  # what solve_density does when H is capped
+    be._build(be.R * 1.25)                  # what the H solve does when H is capped
     assert not np.array_equal(be.to_host(["x"])["x"], x_before)   # the particles moved
     gpu.evaluate("v_pred")
     be.run_pass("kick", h=half)

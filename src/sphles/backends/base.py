@@ -94,6 +94,16 @@ class Backend:
         out.update(zip(SERIES_MAXS, np.max(maxs, axis=0).tolist()))
         return out
 
+    def summary(self):
+        """The step's reduction (module docstring): the backend's per-chunk or per-block
+        partial sums, minima and maxima (``_summary_chunks``) combined."""
+        return self.combine_summary(*self._summary_chunks())
+
+    def first_invalid(self, name):
+        """(id, value) of the first particle (of the first rank that has one) whose field
+        ``name`` is negative or not finite, else None (``_local_first_invalid``)."""
+        return self._first_problem(self._local_first_invalid(name))
+
     def neighbour_state(self):
         """What a checkpoint keeps of the neighbour structure (here: only the build count)."""
         return {"list_builds": self.list_builds}

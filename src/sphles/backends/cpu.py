@@ -1,12 +1,12 @@
-"""Numba CPU backend: one parallel loop (prange over particles) per pass shape of
+"""Numba CPU backend: one parallel loop (prange over blocks of particles) per pass shape of
 :mod:`sphles.engine`, stamped out per pass, over a Verlet neighbour list.
 
 - gather and iterated passes: each particle loops over its own neighbours and writes only
   its own outputs;
 - antisymmetric passes: each pair is evaluated once, by the particle of the lower id (its
-  operands in id order, as on every backend), and its two shares are added into per-chunk
-  buffers (``antisymmetric_loop``), summed in chunk order;
-- particle passes: one call per particle.
+  operands in id order, as on every backend), its own share kept and its partner's added
+  into a per-chunk buffer (``antisymmetric_loop``), the chunks summed in chunk order;
+- particle passes: the update per particle.
 
 No atomics; results do not depend on the thread count.
 """
@@ -106,12 +106,11 @@ def _generated_loop(name, template, namespace, body=None):
     ``namespace`` is sphles' own (whose source the cache directory's hash covers,
     jit._source_hash): a plugin's function could change under a kept loop.
 
-    ``body``: {name: source} of the per-particle functions the loop calls (by that name),
-    compiled without ``parallel``: the pass's functions are inlined there, never into the
-    parfor
-    (numba's parfor analysis fails on some tuple code of inlined functions, and silently
-    drops an inlined function's stores through a tuple of arrays), and a particle's work
-    has nothing to parallelise."""
+    ``body``: {name: source} of the functions the loop calls per block of particles (by that
+    name), compiled without ``parallel``: the pass's functions are inlined there, never
+    into the parfor (numba's parfor analysis fails on some tuple code of inlined functions,
+    and silently drops an inlined function's stores through a tuple of arrays), and a
+    block's work has nothing to parallelise."""
     if name not in _GENERATED:
         # the cache's file names hold the function's name: a digest of it, for length
         short = f"{name.split('__', 1)[0]}_{hashlib.sha1(name.encode()).hexdigest()[:16]}"
@@ -511,9 +510,6 @@ class CPUBackend(Backend):
         self._stale(None, names=(name,))
 
     # -- reductions ------------------------------------------------------------------------------
-    def first_invalid(self, name):
-        return self._first_problem(self._local_first_invalid(name))
-
     def _local_first_invalid(self, name):
         e = self.own(name)
         bad = ~np.isfinite(e) | (e < 0)
@@ -521,9 +517,6 @@ class CPUBackend(Backend):
             i = int(np.argmax(bad))
             return int(self.f["ids"][i]), float(e[i])
         return None
-
-    def summary(self):
-        return self.combine_summary(*self._summary_chunks())
 
     def _summary_chunks(self):
         o = self.own

@@ -750,9 +750,6 @@ class CUDABackend(Backend):
     def _synchronise(self):
         cuda.synchronize()
 
-    def first_invalid(self, name):
-        return self._first_problem(self._local_first_invalid(name))
-
     def _local_first_invalid(self, name):
         self._flag.copy_to_device(np.array([self.n], np.int64))
         self._launch("first_invalid", self.n, self.f[name], self._flag, self.owned)
@@ -762,9 +759,6 @@ class CUDABackend(Backend):
         ids = self.f["ids"][i:i + 1].copy_to_host()
         e = self.f[name][i:i + 1].copy_to_host()
         return int(ids[0]), float(e[0])
-
-    def summary(self):
-        return self.combine_summary(*self._summary_chunks())
 
     def _summary_chunks(self):
         f = self.f

@@ -143,6 +143,15 @@ class HaloExchange:
     def _first_problem(self, problem):
         return next((p for p in self.comm.allgather(problem) if p is not None), None)
 
+    def summary(self):
+        return self._combine_ranks(*self._summary_chunks())
+
+    def interacting_pairs(self):
+        return int(self.comm.sum(super().interacting_pairs()))
+
+    def candidate_pairs(self):
+        return int(self.comm.sum(super().candidate_pairs()))
+
     def _combine_ranks(self, sums, mins, maxs):
         """Per-chunk partial reductions of this rank -> the global summary (rank order)."""
         s = np.zeros(sums.shape[1])
@@ -219,15 +228,6 @@ class DistributedCPUBackend(HaloExchange, CPUBackend):
         self._init_halo(comm, n_total)
         self.n_own = int(n)
         self.n = int(n_total)
-
-    def summary(self):
-        return self._combine_ranks(*self._summary_chunks())
-
-    def interacting_pairs(self):
-        return int(self.comm.sum(super().interacting_pairs()))
-
-    def candidate_pairs(self):
-        return int(self.comm.sum(super().candidate_pairs()))
 
     def _sort(self, hmax):
         """Nothing: particles are sorted when they have migrated (in :meth:`_build`)."""

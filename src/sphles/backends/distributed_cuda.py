@@ -57,15 +57,6 @@ class DistributedCUDABackend(HaloExchange, CUDABackend):
     def to_host(self, names):
         return {k: self.f[k].copy_to_host()[self._own_pos] for k in names}
 
-    def summary(self):
-        return self._combine_ranks(*self._summary_chunks())
-
-    def interacting_pairs(self):
-        return int(self.comm.sum(super().interacting_pairs()))
-
-    def candidate_pairs(self):
-        return int(self.comm.sum(super().candidate_pairs()))
-
     # -- decomposition -----------------------------------------------------------------------
     def _build(self, R, carry=None):
         """Migrate, receive ghosts, upload and sort on the device for search radius R (the

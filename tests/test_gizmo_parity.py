@@ -15,8 +15,8 @@ from sphles.physics.eos import barotropic_internal_energy, barotropic_pressure
 from sphles.schemes.wcmfm.flux import pair_flux
 from sphles.schemes.wcmfm.geometry import face_closure_error, neighbour_factor
 from sphles.schemes.wcmfm.gradients import positivity_factor
-from sphles.schemes.wcmfm.viscosity import (deviatoric_stress, gizmo_viscous_face_force,
-                                      stress_dot_area)
+from sphles.physics.geometry import sym3_apply
+from sphles.schemes.wcmfm.viscosity import deviatoric_stress, gizmo_viscous_face_force
 from sphles.reference import GIZMO_RUNS, ensemble_mean, gizmo_series
 from sphles.schemes.wcmfm.scheme import make_params
 
@@ -47,7 +47,7 @@ def test_gizmo_viscous_force_is_the_mean_gradient_flux_of_a_linear_field():
     x = np.array([0.21, -0.08, 0.13])
     A = 0.05 * x / np.linalg.norm(x) + np.array([0.003, -0.002, 0.001])
     F = _gizmo(G.ravel(), G.ravel(), G @ x, x, 1e-2, A, 0.02)
-    exact = np.array(stress_dot_area(deviatoric_stress(tuple(G.ravel()), 1e-2), *A))
+    exact = np.array(sym3_apply(deviatoric_stress(tuple(G.ravel()), 1e-2), *A))
     assert np.allclose(F, exact, rtol=1e-13, atol=0)
     assert F @ (G @ x) > 0      # dissipative: pulls i towards j's velocity
 

@@ -5,6 +5,7 @@ Velocity gradients J are 9-tuples in row-major order, J[3 a + b] = d v_a / d x_b
 import math
 
 from ...jit import physics
+from ...physics.geometry import sym3_apply    # tau . A for the symmetric 6-tuple tau
 
 #: Face combinations of the two particles' viscosities (``[scheme] viscosity_average``).
 VISCOSITY_AVERAGES = {"arithmetic": 0, "harmonic": 1}
@@ -91,20 +92,12 @@ def limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2):
 
 
 @physics
-def stress_dot_area(t, Ax, Ay, Az):
-    """tau . A for the symmetric 6-tuple tau."""
-    return (t[0] * Ax + t[1] * Ay + t[2] * Az,
-            t[1] * Ax + t[3] * Ay + t[4] * Az,
-            t[2] * Ax + t[4] * Ay + t[5] * Az)
-
-
-@physics
 def viscous_face_force(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r, eta_f, Ax, Ay, Az, limit, delta2):
     """Viscous momentum change rate of i from the face with j: +tau(G_face) . A_ij with the
     two-point corrected face gradient, limited by :func:`limit_viscous_force` unless
     ``limit`` is VISC_NONE."""
     G = face_velocity_gradient(Ji, Jj, dvx, dvy, dvz, ex, ey, ez, r)
-    Fx, Fy, Fz = stress_dot_area(deviatoric_stress(G, eta_f), Ax, Ay, Az)
+    Fx, Fy, Fz = sym3_apply(deviatoric_stress(G, eta_f), Ax, Ay, Az)
     if limit != VISC_NONE:
         return limit_viscous_force(Fx, Fy, Fz, dvx, dvy, dvz, delta2)
     return Fx, Fy, Fz
@@ -192,7 +185,7 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f, 
     dt_inv = 1/dt, 0 before the first step, which switches the dt-based caps off.  GIZMO's
     lab-frame cap on the energy-equation flux F.v_face is left out: sphles has no energy equation, and the cap would break Galilean invariance.
     """
-    Fx, Fy, Fz = stress_dot_area(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
+    Fx, Fy, Fz = sym3_apply(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
     ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, rinv, nx, ny, nz)
     rho_f = 0.5 * (rho_i + rho_j)
     v_hll = 0.5 * abs(dvx * dx + dvy * dy + dvz * dz) * rinv + c_s

@@ -189,7 +189,7 @@ def column_names(prefix, n):
 def share_lines(p, indent, share, sign, target):
     """Source lines of the ANTISYMMETRIC pass ``p``: the share tuple ``share`` as seen by
     one particle, ``v{q}`` (times ``sign``, +-1.0, in a '-' column), and for each column
-    q the statement ``target(q, v)`` returns (a list of lines, or a line)."""
+    q the statement ``target(q, v)`` returns (one line)."""
     pad = " " * indent
     lines = []
     for q, m in enumerate(p.mirror):

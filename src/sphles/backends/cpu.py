@@ -289,10 +289,9 @@ def antisymmetric_loop(p, side, init, pair, finish, kid):
     body = _ANTISYMMETRIC_BODY.replace("{accs}", column_names("a", p.columns)).replace(
         "{add_own}", share_lines(p, 12, "own", "sg", accumulate(p, "a"))).replace(
         "{scatter}", scatter).replace("{merge}", merge).replace("{clear}", clear)
-    template = _ANTISYMMETRIC_LOOP
     name = (_loop_name(ANTISYMMETRIC, (side, init, pair, finish), kid)
             + f"__{p.mirror.replace('-', 'a').replace('+', 's')}m{p.maxima}")
-    return _generated_loop(name, template, {"side": side, "init": init, "pair": pair,
+    return _generated_loop(name, _ANTISYMMETRIC_LOOP, {"side": side, "init": init, "pair": pair,
                                             "finish": finish, "KID": int(kid)},
                            {"body": body,
                             "total": _ANTISYMMETRIC_TOTAL.replace("{totals}", totals)})
@@ -336,8 +335,7 @@ def count_interacting(x, box, start, end, nbr, H):
         for k in range(start[i], end[i]):
             j = nbr[k]
             _, _, _, r2 = separation(x, i, j, box)
-            hm = max(H[i], H[j])
-            if r2 < hm * hm:
+            if interacts(r2, H[i], H[j]):
                 c += 1
         cnt[i] = c
     return cnt.sum()

@@ -109,17 +109,11 @@ class Scheme:
             return ()
         return tuple((f"prm.{k}", _switch(getattr(params, k))) for k in self.switches)
 
-    def field_named(self, name):
-        return next(f for f in self.fields if f.name == name)
-
     def has_field(self, name):
         return any(f.name == name for f in self.fields)
 
     def with_role(self, *roles):
         return tuple(f.name for f in self.fields if f.role in roles)
-
-    def pass_named(self, name):
-        return next(p for p in self.passes if p.name == name)
 
     def allocated_fields(self, params):
         """The fields a run with these parameters uses."""

@@ -312,8 +312,6 @@ def eulerian_correct(m_half, P_half, F, mdot, dt):
     return m, v, (F[0] / m, F[1] / m, F[2] / m)
 
 
-
-
 # -- the gradients pass (GATHER): reads x, H, rho, velocity ----------------------------------
 # the accumulator carries gradient_init's sums and i's H, 1/H and fields
 @physics(inline="always")

@@ -13,7 +13,7 @@ from ...kernels import kernel_id
 from .flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from .gradients import LIMITER_CONSTANTS
 from .mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE,
-                                   SHIFT_REMAPS, diffusion_eigenvalue)
+                         SHIFT_REMAPS, diffusion_eigenvalue)
 from .riemann import UPWIND_SWITCHES
 from .viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,

@@ -265,14 +265,22 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                  hi=1.0),
     },
     "sfs": {
-        "model": Option(str, "none", "explicit subfilter-stress (eddy-viscosity) model: none, "
-                        "sigma, smagorinsky, wale, vreman or a registered name"),
+        "model": Option(str, "none", "explicit subfilter-stress model: none; the pointwise "
+                        "eddy viscosities sigma, smagorinsky, wale, vreman; the models with "
+                        "passes of their own (docs/sfs_models.md) high_pass_sigma (sigma of "
+                        "the small scales, acting on them only), lagrangian_dynamic "
+                        "(Germano-identity Smagorinsky averaged along the particle paths), "
+                        "delta_les (delta-LES-SPH, delta_plus_sph only), noise_drag (a pair "
+                        "drag on the velocity residual of the linear field); or a registered "
+                        "name"),
         "filter_width": Option(float, 0.0, "filter width Delta in units of the kernel "
                                "diameter D_K = 2H (0 switches the model off; the paper uses "
                                "0, 1/2, 1, 2)", lo=0.0, hi=10.0),
-        "constant": Option(float, -1.0, "model constant (C_sigma, C_s, C_w, c); negative: the "
-                           "model's published default (sigma 1.35, smagorinsky 0.17, wale 0.5, "
-                           "vreman 0.07)"),
+        "constant": Option(float, -1.0, "model constant (C_sigma, C_s, C_w, c, theta, C); "
+                           "negative: the model's published default (sigma 1.35, smagorinsky "
+                           "0.17, wale 0.5, vreman 0.07, high_pass_sigma 1.35, "
+                           "lagrangian_dynamic 1.5 = theta of its relaxation time, delta_les "
+                           "0.12 = C_s, noise_drag 1.0 = C of its rate)"),
         "plugin": Option(str, "", "Python module imported before the run to register your own "
                          "models (see sphles.sfs)"),
     },
@@ -438,7 +446,7 @@ def _cross_checks(cfg: Config):
         cfg.run.snapshot_times = [t for t in cfg.run.snapshot_times if t <= cfg.run.t_end]
         print(f"sphles: warning: run.snapshot_times {', '.join(f'{t:g}' for t in late)} "
               f"beyond run.t_end = {cfg.run.t_end:g} dropped", file=sys.stderr)
-    from .sfs import load_plugin, model_names
+    from .sfs import get_model, load_plugin, model_names
     sc = cfg.scheme
     if sc.method == "delta_plus_sph":
         if sc.shifting not in ("auto", "none", "delta_plus"):
@@ -476,6 +484,11 @@ def _cross_checks(cfg: Config):
     if cfg.sfs.model not in model_names():
         raise ConfigError(f"sfs.model = {cfg.sfs.model!r}: expected one of "
                           + ", ".join(repr(m) for m in model_names()))
+    model = get_model(cfg.sfs.model)
+    if model is not None and model.schemes and sc.method not in model.schemes:
+        raise ConfigError(f"sfs.model = {cfg.sfs.model!r} is defined for "
+                          f"{', '.join(model.schemes)} only, not scheme.method = "
+                          f"{sc.method!r}")
 
 
 def parse_value(text: str):

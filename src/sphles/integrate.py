@@ -12,6 +12,8 @@ Usable from a notebook::
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .backends import backend_class
@@ -21,7 +23,7 @@ from .config import Config, ConfigError
 from .parallel import rank_rows, threads_per_rank, world
 from .relaxation import relaxed_taylor_green
 from .schemes import get_scheme, lattice_smoothing_length
-from .sfs import eddy_viscosity_pass, get_model
+from .sfs import FORCES, VISCOSITY, get_model, model_passes
 from .state import DTYPES, ParticleState
 
 #: Per-particle fields shown as ``Simulation.fields`` (the last evaluation's results).
@@ -59,14 +61,23 @@ class Simulation:
         else:
             st = self._initial_state(cfg) if state is None else state
         self.box = np.asarray(st.box, dtype=np.float64)
-        self.scheme = scheme = get_scheme(cfg.scheme.method)
-        self.sfs_model = get_model(cfg.sfs.model)
-        self.params = scheme.make_params(cfg, self.sfs_model)
+        scheme = get_scheme(cfg.scheme.method)
+        self.sfs_model = model = get_model(cfg.sfs.model)
+        self.params = scheme.make_params(cfg, model)
         self.kid = self.params.kid
-        #: whether the eddy-viscosity pass runs (a model with a filter width)
-        self.sfs_active = self.sfs_model is not None and cfg.sfs.filter_width != 0.0
-        passes = scheme.passes + ((eddy_viscosity_pass(self.sfs_model.function),)
-                                  if self.sfs_active else ())
+        #: whether the SFS model's passes run (a model with a filter width)
+        self.sfs_active = model is not None and cfg.sfs.filter_width != 0.0
+        passes = scheme.passes
+        if self.sfs_active:
+            if model.schemes and scheme.name not in model.schemes:
+                raise ConfigError(f"sfs.model = {model.name!r} is defined for "
+                                  f"{', '.join(model.schemes)}, not {scheme.name}")
+            # the model's own fields join the scheme's (allocation, sorting, halos,
+            # checkpoints and snapshots follow from the one table)
+            own = tuple(f for f in model.fields if not scheme.has_field(f.name))
+            scheme = dataclasses.replace(scheme, fields=scheme.fields + own)
+            passes = passes + model_passes(model)
+        self.scheme = scheme
         H = st.H
         n_total = st.n if _n_total is None else int(_n_total)
         if not np.all(H > 0):
@@ -223,12 +234,26 @@ class Simulation:
             raise SimulationError(f"t = {self.t:.6g}, step {self.step_count}: the smoothing "
                                   f"length solve did not converge for {bad} particles")
 
-    def eddy_viscosity(self):
-        """eta_SFS of the run's model (nothing without one: eta_SFS stays 0 from allocation),
-        with a clear error where the model returns a non-finite or negative value."""
+    def eddy_viscosity(self, velocity="v", mass="m", dt=0.0):
+        """The SFS model's viscosity stage (sphles.sfs): eta_SFS of a pointwise model and the
+        model's passes of that stage (nothing without a model: eta_SFS stays 0 from
+        allocation), with a clear error where eta_SFS is non-finite or negative.  A scheme
+        calls it before its force pass; ``dt`` is the step the rates are for."""
         if not self.sfs_active:
             return
-        self.backend.run_pass("eddy_viscosity")
+        if self.sfs_model.function is not None:
+            self.backend.run_pass("eddy_viscosity")
+        self._model_stage(VISCOSITY, velocity, mass, dt)
+
+    def sfs_forces(self, velocity="v", mass="m", dt=0.0):
+        """The SFS model's forces stage (after the scheme's force pass): the model's own
+        forces (nothing for a pointwise model)."""
+        if self.sfs_active and self.sfs_model.stage(FORCES):
+            self._model_stage(FORCES, velocity, mass, dt)
+
+    def _model_stage(self, stage, velocity, mass, dt):
+        for name in self.sfs_model.stage(stage):
+            self.backend.run_pass(name, velocity, mass, h=dt)
         problem = self.backend.first_invalid("eta_sfs")
         if problem is not None:
             pid, value = problem

@@ -20,11 +20,25 @@ Adding a model takes a few lines::
 then ``--set sfs.model=strain_cubed --set sfs.filter_width=1`` (the registration must run
 before the configuration is loaded, e.g. in your own script, or from a module named in
 ``[sfs] plugin``).
+
+A model may also have **fields and passes of its own** (:func:`register_sfs_model`): fields
+(:class:`sphles.engine.Field`: a filtered velocity, carried averages) that are allocated,
+re-sorted, exchanged between MPI ranks and written to checkpoints like the scheme's, and
+passes of the engine's shapes (:mod:`sphles.engine`), run at two *stages* of every
+evaluation of both schemes:
+
+- ``viscosity``: before the scheme's force pass, which reads ``eta_sfs`` (the eddy
+  viscosity the scheme's own viscous operator applies; a pointwise model's pass runs here);
+- ``forces``: after it: a pass here may add a force of the model's own to ``force`` (and
+  ``acc``, ``drho``), e.g. one that acts on the small-scale velocity only.
+
+The models of :mod:`sphles.sfs_models` (high-pass sigma, the Lagrangian dynamic model,
+delta-LES-SPH, the noise drag) are built this way; docs/extending.md has a short example.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -35,12 +49,29 @@ from .physics import sfs as _phys
 from .physics.passes import filter_width, row9
 
 
+#: The stages of an evaluation at which a model's passes run (module docstring).
+VISCOSITY, FORCES = "viscosity", "forces"
+STAGES = (VISCOSITY, FORCES)
+
+
 @dataclass(frozen=True)
 class SFSModel:
+    """A registered model: a pointwise ``function`` (run as the pass 'eddy_viscosity' at the
+    viscosity stage; None for a model of passes only) and/or ``fields`` and ``passes`` of its
+    own, run at the stages in ``stages`` ({stage: pass names in order; a name may repeat});
+    ``schemes``: the schemes it is defined for (empty: every scheme)."""
     name: str
-    function: Callable          # compiled (numba dispatcher)
+    function: Callable | None   # compiled (numba dispatcher)
     constant: float             # published default constant
     reference: str
+    fields: tuple = ()
+    passes: tuple = ()
+    stages: dict = field(default_factory=dict)
+    schemes: tuple = ()
+
+    def stage(self, name):
+        """Names of the model's passes run at stage ``name``, in order."""
+        return tuple(self.stages.get(name, ()))
 
 
 _MODELS: dict[str, SFSModel | None] = {"none": None}
@@ -55,6 +86,44 @@ def register_model(name: str, constant: float, reference: str = "", *, replace=F
         _MODELS[name] = SFSModel(name, compiled, float(constant), reference or (fn.__doc__ or ""))
         return compiled
     return wrap
+
+
+def register_sfs_model(name: str, constant: float, reference: str, *, fields=(), passes=(),
+                       viscosity=(), forces=(), function=None, schemes=(), replace=False):
+    """Register a model with fields and passes of its own (module docstring).
+
+    ``passes``: :class:`sphles.engine.Pass` objects (any shape; a neighbour pass says in
+    ``neighbour_reads`` what it reads of neighbours, so that MPI ghosts hold it);
+    ``viscosity`` / ``forces``: the names of the passes run at those stages, in order (a
+    name may repeat, e.g. a filter applied three times); ``function``: an optional pointwise
+    ``model(J, rho, delta, C)`` run before the viscosity stage's passes; ``schemes``: the
+    schemes the model is defined for (empty: all).  The passes read the scheme's fields and
+    parameter record (``prm.sfs_constant`` is the model's constant, ``prm.filter_width``
+    f) and may read ``velocity`` and ``mass`` (bound to the evaluation's) and receive the
+    evaluation's step as ``h`` (0 at the first evaluation)."""
+    if name in _MODELS and not replace:
+        raise ValueError(f"SFS model {name!r} is already registered")
+    by_name = {p.name: p for p in passes}
+    if len(by_name) != len(passes):
+        raise ValueError(f"SFS model {name!r}: pass names must be distinct")
+    for stage_passes in (viscosity, forces):
+        for p in stage_passes:
+            if p not in by_name:
+                raise ValueError(f"SFS model {name!r}: stage names pass {p!r}, which it does "
+                                 f"not declare")
+    compiled = None
+    if function is not None:
+        compiled = function if hasattr(function, "py_func") else physics(function)
+    _MODELS[name] = SFSModel(name, compiled, float(constant), reference, tuple(fields),
+                             tuple(passes), {VISCOSITY: tuple(viscosity), FORCES: tuple(forces)},
+                             tuple(schemes))
+    return _MODELS[name]
+
+
+def model_passes(model: SFSModel):
+    """All passes a run of ``model`` needs: the pointwise pass (if any), then its own."""
+    own = (eddy_viscosity_pass(model.function),) if model.function is not None else ()
+    return own + model.passes
 
 
 def model_names():
@@ -117,6 +186,9 @@ def eddy_viscosity(name: str, J, rho: float, delta: float, C: float | None = Non
     m = get_model(name)
     if m is None:
         return 0.0
+    if m.function is None:
+        raise ValueError(f"SFS model {name!r} has passes of its own: it is not a pointwise "
+                         "function of one particle's gradient")
     J = np.asarray(J, dtype=np.float64)
     return float(m.function(tuple(J.ravel()), float(rho), float(delta),
                             m.constant if C is None else float(C)))
@@ -130,3 +202,6 @@ register_model("wale", 0.5, "Nicoud & Ducros 1999, Flow Turb. Combust. 62, 183"
                )(_phys.wale_viscosity)
 register_model("vreman", 0.07, "Vreman 2004, Phys. Fluids 16, 3670; c = 2.5 C_s^2"
                )(_phys.vreman_viscosity)
+
+# the models with passes of their own register themselves (after the registry exists)
+from . import sfs_models  # noqa: E402,F401

@@ -141,12 +141,14 @@ def initial_fields(cfg, state, n_total, box):
 
 
 def evaluate(sim, velocity="v", mass="m", dt=0.0):
-    """Volumes, the renormalised gradients and the shift, eddy viscosities, the rates."""
+    """Volumes, the renormalised gradients and the shift, eddy viscosities, the rates, the
+    SFS model's own forces."""
     be = sim.backend
     be.run_pass("volumes")
     be.run_pass("renormalisation", velocity=velocity)
-    sim.eddy_viscosity()
+    sim.eddy_viscosity(velocity, mass, dt)
     be.run_pass("rates", velocity=velocity)
+    sim.sfs_forces(velocity, mass, dt)
 
 
 def step(sim, dt):

@@ -214,8 +214,9 @@ def evaluate(sim, velocity="v", mass="m", dt=0.0):
     sim.check_density_solve(sim.neighbour_call(be.run_pass, "density"))
     be.run_pass("volumes", mass=mass)
     be.run_pass("gradients", velocity=velocity)
-    sim.eddy_viscosity()
+    sim.eddy_viscosity(velocity, mass, dt)
     be.run_pass("forces", velocity, mass, params=with_step(sim.params, float(dt)))
+    sim.sfs_forces(velocity, mass, dt)
     law = sim.params.shift_law
     if law == SHIFT_CLOSURE:
         be.run_pass("closure_shifting")

@@ -294,3 +294,32 @@ def test_delta_plus_sph_float32_kernels_against_float64():
     ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
     dv = np.max(np.abs(cpu.state.v[ia] - gpu.state.v[ib])) / np.max(np.abs(cpu.state.v))
     assert dv < 1e-5
+
+
+@pytest.mark.parametrize("method,model,fields", [
+    ("wcmfm", "high_pass_sigma", ("v_small", "eta_model", "eta_sfs")),
+    ("wcmfm", "lagrangian_dynamic", ("lagrangian_lm", "germano_b", "eta_sfs")),
+    ("delta_plus_sph", "noise_drag", ("sfs_rate",)),
+    ("delta_plus_sph", "delta_les", ("eta_sfs", "drho")),
+])
+def test_sfs_models_with_passes_match_cpu(method, model, fields):
+    """A model's own passes (sphles.sfs_models: gathers of up to 21 columns, antisymmetric
+    forces, carried averages) as kernels: two steps give the CPU's state and the model's
+    fields; momentum is conserved."""
+    f = 0.25 if model == "delta_les" else 1.0
+    cpu, gpu = _pair(f'scheme.method="{method}"', f'sfs.model="{model}"',
+                     f"sfs.filter_width={f}")
+    p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    for _ in range(2):
+        cpu.step()
+        gpu.step(cpu.last_dt)
+    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
+    pairs = [(k, getattr(cpu.state, k)[ia], getattr(gpu.state, k)[ib]) for k in ("x", "v")]
+    pairs += [(k, cpu.host(k)[0][ia], gpu.host(k)[0][ib]) for k in ("acc",) + fields]
+    for k, A, B in pairs:
+        scale = float(np.max(np.abs(A)))
+        assert scale > 0, k
+        assert float(np.max(np.abs(A - B))) <= TOL * scale, (k, np.max(np.abs(A - B)) / scale)
+    scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
+    p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
+    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale

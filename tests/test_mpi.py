@@ -227,8 +227,15 @@ def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
     ["scheme.method=delta_plus_sph", "scheme.shift_correction=true",
      "scheme.pressure_gradient=renormalised", "scheme.divergence=renormalised",
      "scheme.viscous_operator=stress_residual", "scheme.stress_divergence=renormalised"],
+    # SFS models with passes of their own (sphles.sfs_models): their fields' halos, the
+    # carried averages migrating, a model's own antisymmetric force across ranks
+    ["sfs.model=lagrangian_dynamic", "sfs.filter_width=1.0"],
+    ["sfs.model=noise_drag", "sfs.filter_width=1.0"],
+    ["scheme.method=delta_plus_sph", "sfs.model=high_pass_sigma", "sfs.filter_width=1.0"],
+    ["scheme.method=delta_plus_sph", "sfs.model=delta_les", "sfs.filter_width=0.25"],
 ], ids=["eulerian", "sigma", "float32", "2d", "shifting_closure_dd", "shifting_delta_plus",
-        "delta_plus_sph", "delta_plus_rate_options"])
+        "delta_plus_sph", "delta_plus_rate_options", "lagrangian_dynamic", "noise_drag",
+        "delta_plus_high_pass_sigma", "delta_les"])
 def test_options_work_on_two_ranks(tmp_path, option):
     """Options of the serial run give the serial result on 2 ranks (8 steps)."""
     s = steps(tmp_path, 0, 8, SMALL + option)

@@ -5,6 +5,10 @@ import pytest
 from sphles.config import ConfigError, load_config, parse_value, schema_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
+#: docs/configuration.md: the generated option table above this line, the measured effects
+#: (hand-written) below it.
+EFFECTS_MARKER = ("<!-- measured effects: hand-written below this line; the table above is "
+                  "generated (tests/test_config.py) -->")
 
 
 @pytest.mark.parametrize("path", sorted(str(p) for p in (ROOT / "examples").rglob("*.toml")
@@ -45,7 +49,12 @@ def test_round_trip_and_docs():
     assert d["case"]["n"] == 12 and d["sfs"]["filter_width"] == 0.5
     md = schema_markdown()
     assert "| `n_ngb` |" in md and "| `filter_width` |" in md
-    assert (ROOT / "docs" / "configuration.md").read_text().strip() == md.strip()
+    generated, _, effects = (ROOT / "docs" / "configuration.md").read_text().partition(
+        EFFECTS_MARKER)
+    assert generated.strip() == md.strip(), (
+        "docs/configuration.md is not the option table of sphles.config.SCHEMA: "
+        "regenerate it with `python tests/test_config.py` (keeps the measured effects)")
+    assert "| `scheme.upwind_switch` |" in effects, "the measured-effects table is missing"
 
 
 def test_upwind_threshold_range():
@@ -55,3 +64,15 @@ def test_upwind_threshold_range():
         load_config(None, ["scheme.upwind_threshold=11.0"])
     with pytest.raises(ConfigError, match="scheme.upwind_threshold"):
         load_config(None, ["scheme.upwind_threshold=0.0"])
+
+
+def write_configuration_md():
+    """Rewrite the generated part of docs/configuration.md (above EFFECTS_MARKER) from
+    sphles.config.SCHEMA and keep the hand-written measured effects below it."""
+    path = ROOT / "docs" / "configuration.md"
+    _, marker, effects = path.read_text().partition(EFFECTS_MARKER)
+    path.write_text(schema_markdown().rstrip("\n") + "\n\n" + marker + effects)
+
+
+if __name__ == "__main__":
+    write_configuration_md()

@@ -1,13 +1,15 @@
 # Two commands: `make run` (the quick-start Taylor-Green job) and `make test`.
 # Each creates the virtual environment .venv on first use; `make run` installs only what the
 # run needs (numpy, numba, h5py, matplotlib), `make test` adds the [test] extra (numba-cuda
-# for the simulator and PTX tests, yt, mpi4py and MPICH: about 1.2 GB).
+# for the simulator and PTX tests, yt, mpi4py and MPICH, mkdocs: about 1.2 GB).  `make docs`
+# builds the documentation site into site/ (mkdocs, strict: broken links are errors).
 PYTHON ?= python3
 VENV ?= .venv
 BASE_STAMP := $(VENV)/.installed-base
 TEST_STAMP := $(VENV)/.installed-test
+DOCS_STAMP := $(VENV)/.installed-docs
 
-.PHONY: run test bench clean
+.PHONY: run test bench docs clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +22,10 @@ $(BASE_STAMP): pyproject.toml | $(VENV)/bin/python
 $(TEST_STAMP): pyproject.toml | $(VENV)/bin/python
 	$(VENV)/bin/pip install -q -e '.[test]'
 	touch $(BASE_STAMP) $(TEST_STAMP)
+
+$(DOCS_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(VENV)/bin/pip install -q -e '.[docs]'
+	touch $(BASE_STAMP) $(DOCS_STAMP)
 
 run: $(BASE_STAMP)
 	$(VENV)/bin/sphles run examples/taylor_green_small.toml --force
@@ -36,5 +42,10 @@ test: $(TEST_STAMP)
 bench: $(BASE_STAMP)
 	$(VENV)/bin/python benchmarks/bench_step.py
 
+# The site from docs/ (mkdocs.yml) into site/; strict: a broken link, a missing anchor or an
+# API reference that does not resolve is an error (tests/test_docs.py builds it too).
+docs: $(DOCS_STAMP)
+	$(VENV)/bin/python -m mkdocs build --strict
+
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs site

@@ -13,6 +13,7 @@ nav:
   - Home: index.md
   - Findings: findings.md
   - Using sphles:
+      - Running sphles: running.md
       - Configuration: configuration.md
       - Studies and reports: studies.md
       - Diagnostics: diagnostics.md

@@ -36,8 +36,10 @@ nav:
       - δ+-SPH beside WCMFM: notebook/delta_plus.md
       - Old page results.md: results.md
       - Old page noise_mitigation.md: noise_mitigation.md
+# Broken links and anchors are errors under strict; a page missing from the nav is only
+# reported (a new page builds before it is added to the nav).
 validation:
-  omitted_files: warn
+  omitted_files: info
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn

@@ -22,6 +22,7 @@ every code path (no run compiles those).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import re
@@ -149,7 +150,8 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",), generic=False, overrid
     wc, prm = scheme_params("wcmfm", overrides)
     dp, prm_dp = scheme_params("delta_plus_sph", overrides)
     sw = () if generic else None
-    sfs = [eddy_viscosity_pass(get_model(m).function) for m in models]
+    sfs = [eddy_viscosity_pass(get_model(m).function) if get_model(m).function is not None
+           else None for m in models]
     def wanted(scheme, passes):
         return [p for p in passes if not names or f"{scheme.name}.{p.name}" in names]
     out = {}
@@ -159,10 +161,22 @@ def compile_all(cc=(9, 0), names=None, models=("sigma",), generic=False, overrid
         ptx.update(pass_ptx(wanted(wc, wc.passes), wc, prm, real, cc=cc, switches=sw))
         ptx.update(pass_ptx(wanted(dp, dp.passes), dp, prm_dp, real, cc=cc, switches=sw))
         for m, p in zip(models, sfs):
+            if p is None:
+                continue
             name = f"eddy_viscosity[{get_model(m).function.__name__}]"
             if not names or name in names:
                 ptx.update(pass_ptx([p], wc, prm, real, cc=cc, names={p.name: name},
                                     switches=sw))
+        for m in models:             # a model's own passes: '<model>.<pass>'
+            model = get_model(m)
+            if not model.passes:
+                continue
+            sc, sp = (dp, prm_dp) if model.schemes == ("delta_plus_sph",) else (wc, prm)
+            sc = dataclasses.replace(sc, fields=sc.fields + tuple(
+                f for f in model.fields if not sc.has_field(f.name)))
+            own = {q.name: f"{m}.{q.name}" for q in model.passes}
+            ptx.update(pass_ptx([q for q in model.passes if not names or own[q.name] in names],
+                                sc, sp, real, cc=cc, names=own, switches=sw))
         out.update({(k, prec): v for k, v in ptx.items()})
     return out
 
@@ -194,10 +208,11 @@ def main(argv=None):
     p.add_argument("--generic", action="store_true",
                    help="the generic kernels (every code path, no switch a constant)")
     p.add_argument("--all-models", action="store_true",
-                   help="the eddy-viscosity kernel of every built-in SFS model (default: sigma)")
+                   help="the kernels of every built-in SFS model (default: sigma's)")
     a = p.parse_args(argv)
     cc = tuple(int(c) for c in a.cc.split("."))
-    models = ("sigma", "smagorinsky", "wale", "vreman") if a.all_models else ("sigma",)
+    models = (("sigma", "smagorinsky", "wale", "vreman", "high_pass_sigma", "noise_drag",
+               "lagrangian_dynamic", "delta_les") if a.all_models else ("sigma",))
     rows = measure(cc, a.kernels, models, a.generic, a.set)
     print(f"sm_{cc[0]}{cc[1]}: registers / spill stores+loads (bytes) / stack; "
           "float32 build: f64 and f32 ops in the PTX")

@@ -34,13 +34,26 @@ KERNEL_BUDGET = {
     "delta_plus_sph.renormalisation": (128, 80),
     "delta_plus_sph.rates": (136, 64),
     "delta_plus_sph.volumes": (32, 24),
+    # the SFS models' own passes (sphles.sfs_models, issue 46)
+    "high_pass_sigma.small_scales": (96, 64),
+    "high_pass_sigma.small_scale_force": (96, 56),
+    "noise_drag.noise_residual": (72, 56),
+    "noise_drag.noise_drag": (152, 72),
+    "lagrangian_dynamic.germano_set": (40, 32),
+    "lagrangian_dynamic.test_filter_ab": (128, 72),
+    "lagrangian_dynamic.test_filter_ba": (128, 72),
+    "lagrangian_dynamic.lagrangian_coefficient": (48, 32),
+    "delta_les.turbulent_density_diffusion": (80, 56),
 }
 #: Budget of every kernel not listed (grid build, gathers, kicks, particle passes).
 DEFAULT_BUDGET = (40, 40)
 #: Kernels that walk neighbours: their float32 build must compute in float32.
 PAIR_KERNELS = ("wcmfm.density", "wcmfm.gradients", "wcmfm.forces", "count_pairs",
                 "wcmfm.shifting", "wcmfm.mitigation", "delta_plus_sph.renormalisation",
-                "delta_plus_sph.rates")
+                "delta_plus_sph.rates", "high_pass_sigma.small_scales",
+                "high_pass_sigma.small_scale_force", "noise_drag.noise_residual",
+                "noise_drag.noise_drag", "lagrangian_dynamic.test_filter_ab",
+                "delta_les.turbulent_density_diffusion")
 #: Largest share of float64 arithmetic in a float32 pair kernel.
 MAX_F64_SHARE = 0.02
 
@@ -71,15 +84,18 @@ def resources(tmp_path_factory):
 
 
 def test_every_kernel_compiles_in_both_precisions(resources):
-    """The engine's kernels, every pass of both schemes and every built-in SFS model's
-    eddy-viscosity pass."""
+    """The engine's kernels, every pass of both schemes, every built-in SFS model's
+    eddy-viscosity pass and every pass of the models with passes of their own."""
     from sphles.backends.cuda import KERNELS
     from sphles.schemes import METHODS, get_scheme
+    from sphles.sfs import get_model
     names = {(row["kernel"], row["precision"]) for row in resources}
     passes = [f"{sc.name}.{p.name}" for sc in map(get_scheme, METHODS) for p in sc.passes]
     assert "wcmfm.forces" in passes and "delta_plus_sph.rates" in passes
     for k in list(KERNELS) + passes + [f"eddy_viscosity[{m}_viscosity]"
-                                       for m in ("sigma", "smagorinsky", "wale", "vreman")]:
+                                       for m in ("sigma", "smagorinsky", "wale", "vreman")] + [
+            f"{m}.{p.name}" for m in ("high_pass_sigma", "noise_drag", "lagrangian_dynamic",
+                                      "delta_les") for p in get_model(m).passes]:
         assert (k, "float64") in names and (k, "float32") in names, k
 
 

@@ -12,6 +12,7 @@ theme:
 nav:
   - Home: index.md
   - Findings: findings.md
+  - SFS models built for SPH: sfs_models.md
   - Using sphles:
       - Running sphles: running.md
       - Configuration: configuration.md

@@ -72,3 +72,22 @@ def plane_wave_phase_speed(sim, t_end, k=2 * math.pi):
             break
         sim.step(min(sim.dt, t_end - sim.t))
     return np.polyfit(ts, np.unwrap(ph), 1)[0] / k
+
+
+def resumed_and_reference(cfg, before=2, after=2):
+    """(a run of ``before + after`` steps, the same run checkpointed in memory after
+    ``before`` steps, rebuilt from the checkpoint and stepped ``after`` more, the
+    checkpoint): a carried field that a checkpoint misses makes the two differ."""
+    from sphles import Simulation
+    ref = Simulation(cfg)
+    for _ in range(before + after):
+        ref.step()
+    first = Simulation(cfg)
+    for _ in range(before):
+        first.step()
+    ck = {k: (np.array(v) if isinstance(v, np.ndarray) else v)
+          for k, v in first.checkpoint_state().items()}
+    resumed = Simulation.from_checkpoint(cfg, ck)
+    for _ in range(after):
+        resumed.step()
+    return ref, resumed, ck

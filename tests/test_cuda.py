@@ -241,20 +241,25 @@ def test_delta_plus_sph_steps_match_cpu_and_conserve():
     # spans 0.8 of the box, and the pair terms cancel more)
     over = [*CULL, 'scheme.method="delta_plus_sph"', "fluid.eta=0.01", 'sfs.model="sigma"',
             "sfs.filter_width=1.0"]
-    cpu, gpu = _pair(*over)
+    _steps_match_and_conserve(*_pair(*over), 3, ("rho", "drho", "acc", "force", "J",
+                                                 "grad_rho", "du", "eta_sfs", "vsig", "kappa",
+                                                 "closure"))
+
+
+def _steps_match_and_conserve(cpu, gpu, steps, fields):
+    """``steps`` steps of both at the CPU's dt: positions, velocities and ``fields`` within
+    TOL of the largest, every one nonzero; the GPU's momentum conserved."""
     p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
-    for _ in range(3):
+    for _ in range(steps):
         cpu.step()
         gpu.step(cpu.last_dt)
     ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
     pairs = [(k, getattr(cpu.state, k)[ia], getattr(gpu.state, k)[ib]) for k in ("x", "v")]
-    pairs += [(k, cpu.host(k)[0][ia], gpu.host(k)[0][ib])
-              for k in ("rho", "drho", "acc", "force", "J", "grad_rho", "du", "eta_sfs", "vsig",
-                        "kappa", "closure")]
+    pairs += [(k, cpu.host(k)[0][ia], gpu.host(k)[0][ib]) for k in fields]
     for k, A, B in pairs:
         scale = float(np.max(np.abs(A)))
         assert scale > 0, k
-        assert float(np.max(np.abs(A - B))) <= TOL * scale, k
+        assert float(np.max(np.abs(A - B))) <= TOL * scale, (k, np.max(np.abs(A - B)) / scale)
     scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
     p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
     assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
@@ -309,17 +314,4 @@ def test_sfs_models_with_passes_match_cpu(method, model, fields):
     f = 0.25 if model == "delta_les" else 1.0
     cpu, gpu = _pair(f'scheme.method="{method}"', f'sfs.model="{model}"',
                      f"sfs.filter_width={f}")
-    p0 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
-    for _ in range(2):
-        cpu.step()
-        gpu.step(cpu.last_dt)
-    ia, ib = np.argsort(cpu.state.ids), np.argsort(gpu.state.ids)
-    pairs = [(k, getattr(cpu.state, k)[ia], getattr(gpu.state, k)[ib]) for k in ("x", "v")]
-    pairs += [(k, cpu.host(k)[0][ia], gpu.host(k)[0][ib]) for k in ("acc",) + fields]
-    for k, A, B in pairs:
-        scale = float(np.max(np.abs(A)))
-        assert scale > 0, k
-        assert float(np.max(np.abs(A - B))) <= TOL * scale, (k, np.max(np.abs(A - B)) / scale)
-    scale = float(np.sum(gpu.state.m * np.linalg.norm(gpu.state.v, axis=1)))
-    p1 = (gpu.state.m[:, None] * gpu.state.v).sum(axis=0)
-    assert np.max(np.abs(p1 - p0)) < 1e-13 * scale
+    _steps_match_and_conserve(cpu, gpu, 2, ("acc",) + fields)

@@ -15,7 +15,7 @@ from sphles.schemes.wcmfm.mitigation import mitigation_pair
 from sphles.schemes.wcmfm.scheme import make_params, mass_exchange
 from sphles.sfs import get_model
 
-from conftest import kinetic_energy
+from conftest import kinetic_energy, resumed_and_reference
 
 LAWS = ("lind", "delta_plus", "closure")
 VARIANTS = [("scheme.density_diffusion=0.1",)] + [(f"scheme.shifting={law}",) for law in LAWS] \
@@ -230,17 +230,7 @@ def test_checkpoint_resume_with_shifting_is_bit_for_bit(cfg_factory):
     """du is carried: a run resumed from a checkpoint continues bit for bit."""
     cfg = cfg_factory("case.n=8", "scheme.n_ngb=64", "case.jitter=0.3",
                       "scheme.shifting=closure", "scheme.density_diffusion=0.1")
-    ref = Simulation(cfg)
-    for _ in range(4):
-        ref.step()
-    first = Simulation(cfg)
-    for _ in range(2):
-        first.step()
-    ck = {k: (np.array(v) if isinstance(v, np.ndarray) else v)
-          for k, v in first.checkpoint_state().items()}
-    resumed = Simulation.from_checkpoint(cfg, ck)
-    for _ in range(2):
-        resumed.step()
+    ref, resumed, _ = resumed_and_reference(cfg)
     for k in ("x", "v", "m", "H"):
         assert np.array_equal(getattr(ref.state, k), getattr(resumed.state, k)), k
     assert np.array_equal(ref.host("du")[0], resumed.host("du")[0])

@@ -11,6 +11,8 @@ from sphles.jit import physics
 from sphles.kernels import kernel_id, kernel_w
 from sphles.sfs import eddy_viscosity, register_sfs_model
 
+from conftest import resumed_and_reference
+
 A = np.array([[0.3, -0.7, 0.2], [0.5, 0.1, -0.4], [-0.6, 0.8, -0.2]])   # a generic 3-D gradient
 SCHEMES = ("wcmfm", "delta_plus_sph")
 JITTERED = ["case.jitter=0.3", "case.seed=3", "scheme.n_ngb=64"]
@@ -193,18 +195,8 @@ def test_resume_with_the_carried_averages_is_bit_for_bit(cfg_factory):
     continues bit for bit."""
     cfg = cfg_factory("case.n=8", *JITTERED, "sfs.model=lagrangian_dynamic",
                       "sfs.filter_width=1")
-    ref = Simulation(cfg)
-    for _ in range(4):
-        ref.step()
-    first = Simulation(cfg)
-    for _ in range(2):
-        first.step()
-    ck = {k: (np.array(v) if isinstance(v, np.ndarray) else v)
-          for k, v in first.checkpoint_state().items()}
+    ref, resumed, ck = resumed_and_reference(cfg)
     assert "lagrangian_lm" in ck
-    resumed = Simulation.from_checkpoint(cfg, ck)
-    for _ in range(2):
-        resumed.step()
     for k in ("x", "v", "m", "H"):
         assert np.array_equal(getattr(ref.state, k), getattr(resumed.state, k)), k
     assert np.array_equal(ref.host("lagrangian_lm")[0], resumed.host("lagrangian_lm")[0])

@@ -45,3 +45,9 @@ def add_force(force, acc, i, F, m):
     for c in range(3):
         force[i, c] += F[c]
         acc[i, c] += F[c] / m
+
+
+@physics
+def zero_force_init(ins, i, Si, prm):
+    """A force pass's accumulator: (0, 0, 0)."""
+    return 0.0, 0.0, 0.0

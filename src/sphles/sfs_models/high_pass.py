@@ -33,7 +33,7 @@ from ..physics.passes import filter_width
 from ..physics.sfs import sigma_viscosity
 from ..sfs import register_sfs_model
 from .filters import (MODEL_VISCOSITY, MONAGHAN_CLEARY_K, SMALL_SCALE_VELOCITY, add_force,
-                      neighbour_weight, self_weight)
+                      neighbour_weight, self_weight, zero_force_init)
 
 
 # -- the filter: <v>_K and <J>_K, then v', J' and eta' -----------------------------------------
@@ -93,11 +93,6 @@ def small_scale_side(ins, k, prm):
     return H[k], vol[k], v_small[k, 0], v_small[k, 1], v_small[k, 2], eta_model[k]
 
 
-@physics
-def zero3_init(ins, i, Si, prm):
-    return 0.0, 0.0, 0.0
-
-
 @physics(inline="always")
 def small_scale_force_pair(dx, dy, dz, r2, Sa, Sb, prm, kid):
     """a's share of the Monaghan-Cleary force on v' (b's: the negative)."""
@@ -126,7 +121,7 @@ PASSES = (
          pair=small_scale_pair, finish=small_scale_finish, timer="sfs"),
     Pass("small_scale_force", _FORCE_READS, ("force", "acc", "eta_sfs"), shape=ANTISYMMETRIC,
          neighbour_reads=("x", "H", "vol", "v_small", "eta_model"), side=small_scale_side,
-         init=zero3_init, pair=small_scale_force_pair, finish=small_scale_force_finish,
+         init=zero_force_init, pair=small_scale_force_pair, finish=small_scale_force_finish,
          mirror="---", timer="sfs"),
 )
 

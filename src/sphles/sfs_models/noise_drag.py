@@ -31,7 +31,7 @@ from ..engine import ANTISYMMETRIC, Pass
 from ..jit import physics
 from ..kernels import kernel_w_inv
 from ..sfs import register_sfs_model
-from .filters import MODEL_RATE, add_force, neighbour_weight
+from .filters import MODEL_RATE, add_force, neighbour_weight, zero_force_init
 
 
 @physics
@@ -84,11 +84,6 @@ def drag_side(ins, k, prm):
             J[k, 0], J[k, 1], J[k, 2], J[k, 3], J[k, 4], J[k, 5], J[k, 6], J[k, 7], J[k, 8])
 
 
-@physics
-def drag_init(ins, i, Si, prm):
-    return 0.0, 0.0, 0.0
-
-
 @physics(inline="always")
 def drag_pair(dx, dy, dz, r2, Sa, Sb, prm, kid):
     """a's share gamma_ab rho_ab V_a V_b W_ab d_ab (b's: the negative)."""
@@ -117,7 +112,7 @@ PASSES = (
     Pass("noise_drag", ("x", "H", "vol", "rho", "mass", "velocity", "J", "sfs_rate"),
          ("force", "acc"), shape=ANTISYMMETRIC,
          neighbour_reads=("x", "H", "vol", "rho", "velocity", "J", "sfs_rate"),
-         side=drag_side, init=drag_init, pair=drag_pair, finish=drag_finish, mirror="---",
+         side=drag_side, init=zero_force_init, pair=drag_pair, finish=drag_finish, mirror="---",
          timer="sfs"),
 )
 

@@ -183,6 +183,15 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                    "above 1 the switch never gives full upwinding at a "
                                    "monotone face)",
                                    lo=0.0, lo_open=True, hi=10.0),
+        "velocity_reconstruction": Option(str, "invariant", "wcmfm's pairwise limiter of the "
+                                          "reconstructed face velocities: invariant (no "
+                                          "sign preservation: Galilean invariant) or gizmo "
+                                          "(each lab-frame component kept from crossing zero "
+                                          "where both particles' values have one sign, as "
+                                          "GIZMO's face reconstruction does for every "
+                                          "quantity; not Galilean invariant; "
+                                          "docs/gizmo_parity.md)",
+                                          choices=("invariant", "gizmo")),
         "flux_pressure": Option(str, "auto", "pressure in the momentum flux: auto (the "
                                 "method's own: absolute for wcmfm, relative for "
                                 "delta_plus_sph), absolute (p*, as GIZMO) or relative (p* - "

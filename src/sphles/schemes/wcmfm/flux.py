@@ -101,14 +101,15 @@ def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb
     fo = 0.5 * (fcea + fceb) > FCE_LEAKY_FACE     # a leaky face: first-order states
     psi1 = prm.psi1
     psi2 = prm.psi2
+    vsign = prm.velocity_sign     # GIZMO's sign preservation of the velocities too
     rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True, fo)
     p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True, fo)
     vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     vy_L, vy_R = reconstruct_pair(vya, vyb, (Ja[3], Ja[4], Ja[5]), (Jb[3], Jb[4], Jb[5]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     dm = 0.0
     if prm.frame == FRAME_EULERIAN:
         vx_L, vy_L, vz_L, vx_R, vy_R, vz_R = _scaled_lab_jump(

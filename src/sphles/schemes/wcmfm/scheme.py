@@ -131,6 +131,7 @@ class SchemeParams(NamedTuple):
     shift_remap: int = 2     # mitigation.SHIFT_REMAPS: donor state of the swept mass
     density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
     dt_diffusion: float = 0.0  # Lambda delta of the time step (passes.particle_timestep; 0: off)
+    velocity_sign: int = 0   # 1: sign-preserving face velocities (velocity_reconstruction gizmo)
 
 
 #: The fields of SchemeParams that select code paths of the pair functions; the backends
@@ -169,6 +170,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         shift_max=float(u_ref) if law != SHIFT_NONE else 0.0,
         shift_remap=SHIFT_REMAPS[sc.shifting_remap],
         density_diffusion=delta,
+        velocity_sign=int(sc.velocity_reconstruction == "gizmo"),
         # the Eulerian frame's kick-kick on m needs it (docs/noise_mitigation.md); the
         # Lagrangian and ALE frames are stable at C with the exchange (measured there)
         dt_diffusion=(delta * diffusion_eigenvalue(

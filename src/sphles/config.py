@@ -151,9 +151,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                   "gradient, HLL-type and work limiters), energy (two-point "
                                   "corrected face gradient; the part of the force that would "
                                   "raise the pair's relative velocity is dropped) or none "
-                                  "(two-point corrected, unlimited); true/false of older "
+                                  "(two-point corrected, unlimited); gizmo_lab: gizmo and "
+                                  "GIZMO's lab-frame cap |F.u| <= (m_i + m_j) |u|^2 / (4 dt) "
+                                  "of the face velocity u = (v_i + v_j)/2 (not Galilean "
+                                  "invariant; docs/gizmo_parity.md); true/false of older "
                                   "configurations mean energy/none",
-                                  choices=("gizmo", "energy", "none"),
+                                  choices=("gizmo", "energy", "none", "gizmo_lab"),
                                   legacy={True: "energy", False: "none"}),
         "viscous_operator": Option(str, "auto", "delta_plus_sph's viscous term: auto (the "
                                    "method's own: monaghan_cleary), monaghan_cleary (K V_i "

@@ -18,8 +18,8 @@ from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
                       pressure_cap, scaled_jump_velocities, upwind_factor)
-from .viscosity import (VISC_GIZMO, face_viscosity, gizmo_viscous_face_force,
-                        viscous_face_force)
+from .viscosity import (VISC_GIZMO, VISC_GIZMO_LAB, face_viscosity, gizmo_viscous_face_force,
+                        lab_frame_cap, viscous_face_force)
 
 RIEMANN_HLLC = 0
 RIEMANN_KT = 1
@@ -163,6 +163,9 @@ def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb
         vx, vy, vz = _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, vxb - vxa, vyb - vya,
                                     vzb - vza, eta_f, prm.visc_limit, c_s, Ax, Ay, Az, Aabs,
                                     nx, ny, nz, rhoa, rhob, ma, mb, prm.dt_inv)
+        if prm.visc_limit == VISC_GIZMO_LAB:
+            vx, vy, vz = lab_frame_cap(vx, vy, vz, 0.5 * (vxa + vxb), 0.5 * (vya + vyb),
+                                       0.5 * (vza + vzb), ma, mb, prm.dt_inv)
         Fx += vx
         Fy += vy
         Fz += vz
@@ -212,7 +215,7 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 def _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, dvx, dvy, dvz, eta_f, visc_limit, c_s, Ax, Ay,
                    Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, dt_inv):
     """The viscous + SFS face force +tau . A of face viscosity eta_f > 0 (paper eq. 4.2)."""
-    if visc_limit == VISC_GIZMO:
+    if visc_limit == VISC_GIZMO or visc_limit == VISC_GIZMO_LAB:
         return gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f,
                                         Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, c_s,
                                         dt_inv)

@@ -137,7 +137,7 @@ class SchemeParams(NamedTuple):
 #: The fields of SchemeParams that select code paths of the pair functions; the backends
 #: compile the density, gradient and force loops with them as constants, so that a run's
 #: loops hold its configuration's branches only (jit.source_variant).
-SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode", "gamma")
+SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode", "gamma", "velocity_sign")
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:

@@ -12,9 +12,12 @@ VISCOSITY_AVERAGES = {"arithmetic": 0, "harmonic": 1}
 
 #: Viscous pair-force limiters (``[scheme] viscous_limiter``): none; "energy" (the two-point
 #: corrected face gradient, limited by :func:`limit_viscous_force`); "gizmo" (the mean face
-#: gradient with GIZMO's HLL-type and work limiters, :func:`gizmo_viscous_face_force`).
-VISC_NONE, VISC_ENERGY, VISC_GIZMO = 0, 1, 2
-VISCOUS_LIMITERS = {"none": VISC_NONE, "energy": VISC_ENERGY, "gizmo": VISC_GIZMO}
+#: gradient with GIZMO's HLL-type and work limiters, :func:`gizmo_viscous_face_force`);
+#: "gizmo_lab" (the same and GIZMO's lab-frame cap :func:`lab_frame_cap`, not Galilean
+#: invariant; docs/gizmo_parity.md).
+VISC_NONE, VISC_ENERGY, VISC_GIZMO, VISC_GIZMO_LAB = 0, 1, 2, 3
+VISCOUS_LIMITERS = {"none": VISC_NONE, "energy": VISC_ENERGY, "gizmo": VISC_GIZMO,
+                    "gizmo_lab": VISC_GIZMO_LAB}
 
 #: Constants of the GIZMO-type limiter (docs/method.md section 5).
 HLL_CAP = 0.1            # |HLL term| <= HLL_CAP p_tot
@@ -212,4 +215,21 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f, 
         if work > ke_rate:
             s = ke_rate / work
             return Fx * s, Fy * s, Fz * s
+    return Fx, Fy, Fz
+
+
+@physics
+def lab_frame_cap(Fx, Fy, Fz, ux, uy, uz, m_i, m_j, dt_inv):
+    """GIZMO's last viscous limiter (its viscosity.h, the cap on the energy flux F.u of the
+    face): F scaled down so that |F.u| <= (m_i + m_j) |u|^2 / (4 dt), with u the face's
+    lab-frame velocity (v_i + v_j)/2.  u, and so the cap, depends on the frame: it is zero
+    for a pair whose mean velocity vanishes (across a stagnation point) and switches the
+    viscous face force off there.  dt_inv = 1/dt; no cap before the first step (0)."""
+    if dt_inv <= 0.0:
+        return Fx, Fy, Fz
+    e = abs(Fx * ux + Fy * uy + Fz * uz)
+    cap = 0.25 * (m_i + m_j) * (ux * ux + uy * uy + uz * uz) * dt_inv
+    if e > cap:
+        s = cap / e
+        return Fx * s, Fy * s, Fz * s
     return Fx, Fy, Fz

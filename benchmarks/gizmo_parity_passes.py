@@ -12,6 +12,9 @@ folder's snapshots/: re1e4_lattice_*, re100_jitter_1_*, re100_viscoff_jitter_1_*
   particles: GIZMO's viscous acceleration is their difference, sphles' the difference of
   fluid.eta = 0.01 and 0.
 
+Then GIZMO's energy.txt e_v against its synchronised velocities, and sphles advanced from
+GIZMO's t = 0 state with GIZMO's step against GIZMO's later states.
+
 Passes: the H solve (|N_eff - N_ngb| at GIZMO's H, and sphles' H solved from 1.01 H_GIZMO),
 density, the limited density gradient, the unlimited velocity gradient (GIZMO's Vorticity),
 the limited one (VelocityGradient), and the acceleration in four configurations: the paper's
@@ -46,7 +49,7 @@ def _row(name, s, extra=""):
 
 def _geometry_rows(st, ours, sim_h_solve):
     f = st["file"]
-    rows = [f"| H solve: max abs(N_eff - 128) of sphles at GIZMO's H | "
+    rows = [f"| H solve: abs(N_eff - 128) of sphles at GIZMO's H | "
             f"{np.median(np.abs(ours['N_eff'] - 128.0)):.2e} | "
             f"{np.percentile(np.abs(ours['N_eff'] - 128.0), 99):.2e} | "
             f"{np.max(np.abs(ours['N_eff'] - 128.0)):.2e} | | absolute, tolerance 0.2 |",
@@ -126,12 +129,147 @@ def case_t0(d):
     return out + acc_rows
 
 
+def case_states(d, steps_files, eta, configs=(CONFIGS[0], CONFIGS[3]), h_tol=None):
+    """sphles advanced from GIZMO's t = 0 state with GIZMO's (long-bin) step, against
+    GIZMO's state at its later synchronisation points: positions, synchronised velocities,
+    accelerations, density, H; e_v of the synchronised velocities (h_tol: sphles' H-solve
+    tolerance on N_eff, default the scheme's 0.2)."""
+    s0 = G.gizmo_state(os.path.join(d, steps_files[0]))
+    dt = float(np.max(s0["dt"]))
+    out = [f"**States: sphles from GIZMO's t = 0 ({steps_files[0]}), fixed dt = {dt:g}, "
+           f"fluid.eta = {eta}{'' if h_tol is None else f', H tolerance {h_tol}'}**", "",
+           "| configuration | t | steps | median abs(dx) / lattice spacing | median abs(dv) / v_rms | "
+           "max abs(dv) / v_rms | median abs(da) / a_rms | median abs(H/H_G - 1) | "
+           "e_v(sphles) / e_v(GIZMO) - 1 |", "|---|---|---|---|---|---|---|---|---|"]
+    for label, over in configs:
+        sim = G.make_sim(s0, over + [f"fluid.eta={eta}"])
+        if h_tol is not None:
+            sim.params = sim.params._replace(h_tol=float(h_tol))
+            sim.backend.params = sim.params
+        n = 0
+        for f in steps_files[1:]:
+            st = G.gizmo_state(os.path.join(d, f))
+            k = int(round(st["t_e"] / dt))
+            while n < k:
+                sim.step(dt)
+                n += 1
+            at = np.argsort(sim.state.ids.astype(np.int64))
+            box = st["box"]
+            act = st["active"]
+            dx = (sim.state.x[at] - st["x"] + box / 2) % box - box / 2
+            v = sim.state.v[at]
+            acc = np.array(sim.host("acc")[0])[at]
+            a_g = st["file"]["Acceleration"]
+            vrms = np.sqrt(np.mean(np.sum(st["v_sync"] ** 2, axis=1)))
+            arms = np.sqrt(np.mean(np.sum(a_g ** 2, axis=1)))
+            dv = np.linalg.norm(v - st["v_sync"], axis=1)[act] / vrms
+            m = st["m"][:, None]
+            ev = float(np.sum(m * v ** 2) / np.sum(m * st["v_sync"] ** 2)) - 1.0
+            out.append(f"| {label} | {st['t_e']:.6g} | {n} | "
+                       f"{np.median(np.linalg.norm(dx, axis=1)[act]) / (box[0] / 24):.2e} | "
+                       f"{np.median(dv):.2e} | {np.max(dv):.2e} | "
+                       f"{np.median(np.linalg.norm(acc - a_g, axis=1)[act]) / arms:.2e} | "
+                       f"{np.median(np.abs(sim.state.H[at] / st['H'] - 1)[act]):.2e} | "
+                       f"{ev:+.2e} |")
+    return out
+
+
+def energy_file_bias(d):
+    """GIZMO's energy.txt e_v against e_v of its synchronised velocities at the snapshots
+    where every particle is active: energy_statistics (GIZMO's global.c) adds a (t -
+    midpoint of the step) to Vel after the second half kick, i.e. a dt/2 to the
+    synchronised velocity."""
+    out = ["**GIZMO's energy.txt e_v at synchronisation points**", "",
+           "| snapshot | t | energy.txt e_v | e_v(v_sync) | e_v(v_sync + a dt/2) | "
+           "energy.txt / e_v(v_sync) - 1 | energy.txt / e_v(v_sync + a dt/2) - 1 |",
+           "|---|---|---|---|---|---|---|"]
+    for run, files in (("re100_jitter_1", ("003_t0.098", "004_t0.25", "005_t0.5", "009_t4")),
+                       ("re100_viscoff_jitter_1", ("003_t0.098", "004_t0.25", "005_t0.5")),
+                       ("re1e4_lattice", ("004_t0.5",))):
+        ev = np.loadtxt(os.path.join(d, f"ev_{run}.txt"))
+        for f in files:
+            st = G.gizmo_state(os.path.join(d, f"{run}_{f}.hdf5"))
+            if not np.all(st["active"]):
+                continue
+            k = int(np.argmin(np.abs(ev[:, 0] - st["t_e"])))
+            if abs(ev[k, 0] - st["t_e"]) > 1e-9:
+                continue
+            m = st["m"][:, None]
+            half = st["v_sync"] + st["file"]["Acceleration"] * st["dt"][:, None] / 2
+            e_s = 0.5 * float(np.sum(m * st["v_sync"] ** 2) / np.sum(m))
+            e_h = 0.5 * float(np.sum(m * half ** 2) / np.sum(m))
+            out.append(f"| {run}_{f} | {st['t_e']:.8g} | {ev[k, 1]:.9f} | {e_s:.9f} | "
+                       f"{e_h:.9f} | {ev[k, 1] / e_s - 1:+.2e} | {ev[k, 1] / e_h - 1:+.1e} |")
+    return out
+
+
+def energy_file_correction(t, e_v, dt=10.0 / 512.0):
+    """GIZMO's energy.txt e_v (the kinetic energy of v + a dt/2, :func:`energy_file_bias`)
+    corrected to first order: e_v - (de_v/dt) dt/2, de_v/dt by centred differences of the
+    series; dt = GIZMO's long bin (10/512 in the Re = 100 runs)."""
+    return e_v - np.gradient(e_v, t) * (0.5 * dt)
+
+
+def ev_table(label, gizmo_names, run_dirs, times=(1, 2, 4, 6, 8, 10)):
+    """Rows sphles/GIZMO - 1 of the ensemble mean of ``run_dirs`` (sphles series.csv, or
+    two-column text files) against the mean of the GIZMO runs ``gizmo_names``
+    (sphles.reference), as filed and with :func:`energy_file_correction`."""
+    import csv
+    from sphles.reference import ensemble_mean, gizmo_series
+    t = np.asarray(times, dtype=float)
+    g = [gizmo_series(n) for n in gizmo_names]
+    gm = ensemble_mean(g, t)
+    gc = ensemble_mean([{"t": s["t"], "e_v": energy_file_correction(s["t"], s["e_v"])}
+                        for s in g], t)
+    runs = []
+    for d in run_dirs:
+        if os.path.isdir(d):
+            with open(os.path.join(d, "series.csv")) as f:
+                rows = list(csv.DictReader(f))
+            runs.append({"t": np.array([float(r["t"]) for r in rows]),
+                         "e_v": np.array([float(r["e_v"]) for r in rows])})
+        else:
+            a = np.loadtxt(d, comments="#")
+            runs.append({"t": a[:, 0], "e_v": a[:, 1]})
+    sm = ensemble_mean(runs, t)
+    fmt = lambda r: " | ".join(f"{100 * x:+.2f} %" for x in r)  # noqa: E731
+    return [f"| {label}, GIZMO as filed | {fmt(sm / gm - 1)} |",
+            f"| {label}, GIZMO corrected | {fmt(sm / gc - 1)} |"]
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("snapshots", help="folder of GIZMO's per-particle snapshots")
     p.add_argument("--out", default=None, help="also write the tables to this file")
+    p.add_argument("--ev", nargs=3, action="append", default=[],
+                   metavar=("KIND", "LABEL", "RUNS"),
+                   help="only an e_v table: KIND viscous (GIZMO jitter 1-3) or inviscid "
+                        "(viscoff jitter 1-2), RUNS comma-separated sphles run directories "
+                        "or two-column files; repeatable")
     a = p.parse_args()
-    lines = case_first_step(a.snapshots) + [""] + case_t0(a.snapshots)
+    d = a.snapshots
+    if a.ev:
+        names = {"viscous": [f"gizmo_re100_n24_p25_jitter_{k}" for k in (1, 2, 3)],
+                 "inviscid": [f"gizmo_re100_n24_p25_viscoff_jitter_{k}" for k in (1, 2)]}
+        lines = ["| runs (sphles/GIZMO - 1) | t = 1 | 2 | 4 | 6 | 8 | 10 |",
+                 "|---|---|---|---|---|---|---|"]
+        for kind, label, runs in a.ev:
+            lines += ev_table(label, names[kind], runs.split(","))
+        sys.stdout.write("\n".join(lines) + "\n")
+        return
+    lines = (case_first_step(d) + [""] + case_t0(d) + [""] + energy_file_bias(d) + [""]
+             + case_states(d, ("re1e4_lattice_000_t0.hdf5",
+                               "re1e4_lattice_002_t0.01367191406.hdf5",
+                               "re1e4_lattice_003_t0.1.hdf5", "re1e4_lattice_004_t0.5.hdf5"),
+                           "1e-4")
+             + [""] + case_states(d, ("re1e4_lattice_000_t0.hdf5",
+                                      "re1e4_lattice_003_t0.1.hdf5",
+                                      "re1e4_lattice_004_t0.5.hdf5"), "1e-4",
+                                  configs=(CONFIGS[3],), h_tol=0.001)
+             + [""] + case_states(d, ("re100_jitter_1_000_t0.hdf5",
+                                      "re100_jitter_1_001_t0.02.hdf5",
+                                      "re100_jitter_1_003_t0.098.hdf5",
+                                      "re100_jitter_1_005_t0.5.hdf5"), "0.01"))
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)
     if a.out:

@@ -138,7 +138,8 @@ def case_states(d, steps_files, eta, configs=(CONFIGS[0], CONFIGS[3]), h_tol=Non
     dt = float(np.max(s0["dt"]))
     out = [f"**States: sphles from GIZMO's t = 0 ({steps_files[0]}), fixed dt = {dt:g}, "
            f"fluid.eta = {eta}{'' if h_tol is None else f', H tolerance {h_tol}'}**", "",
-           "| configuration | t | steps | median abs(dx) / lattice spacing | median abs(dv) / v_rms | "
+           "| configuration | t | steps | median abs(dx) / lattice spacing | "
+           "median abs(dv) / v_rms | "
            "max abs(dv) / v_rms | median abs(da) / a_rms | median abs(H/H_G - 1) | "
            "e_v(sphles) / e_v(GIZMO) - 1 |", "|---|---|---|---|---|---|---|---|---|"]
     for label, over in configs:

@@ -85,7 +85,8 @@ def gizmo_state(path, previous=None):
     particles whose last evaluation was at t_e), 'dt', 't_f', 't_e', 'time', 'box',
     'exact_v' (True where 'v' is GIZMO's evaluation velocity exactly: everywhere at
     t = 0, and where ``previous`` holds the preceding evaluation), 'file' (the file's
-    datasets) and 'path'.  Files without TimeStep/Acceleration (sphles' own) are taken as synchronised.
+    datasets) and 'path'.  Files without TimeStep/Acceleration (sphles' own) are taken as
+    synchronised.
     """
     head, d = _read(path)
     time = float(head.get("Time", 0.0))

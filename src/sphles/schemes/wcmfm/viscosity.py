@@ -186,7 +186,9 @@ def gizmo_viscous_face_force(Ji, Jj, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f, 
     would raise the pair's relative kinetic energy; beyond round-off: WORK_ROUND_OFF,
     DV_FLOOR), and scaled down so that |F.dv| dt <= (m_i + m_j) |dv|^2 / 4.  rinv = 1/r;
     dt_inv = 1/dt, 0 before the first step, which switches the dt-based caps off.  GIZMO's
-    lab-frame cap on the energy-equation flux F.v_face is left out: sphles has no energy equation, and the cap would break Galilean invariance.
+    lab-frame cap on the energy-equation flux F.v_face is left out: sphles has no energy
+    equation, and the cap would break Galilean invariance (``viscous_limiter = gizmo_lab``
+    adds it after this function: :func:`lab_frame_cap`).
     """
     Fx, Fy, Fz = sym3_apply(deviatoric_stress(mean_gradient(Ji, Jj), eta_f), Ax, Ay, Az)
     ux, uy, uz = two_point_velocity(dvx, dvy, dvz, dx, dy, dz, rinv, nx, ny, nz)

@@ -151,9 +151,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                   "gradient, HLL-type and work limiters), energy (two-point "
                                   "corrected face gradient; the part of the force that would "
                                   "raise the pair's relative velocity is dropped) or none "
-                                  "(two-point corrected, unlimited); true/false of older "
+                                  "(two-point corrected, unlimited); gizmo_lab: gizmo and "
+                                  "GIZMO's lab-frame cap |F.u| <= (m_i + m_j) |u|^2 / (4 dt) "
+                                  "of the face velocity u = (v_i + v_j)/2 (not Galilean "
+                                  "invariant; docs/gizmo_parity.md); true/false of older "
                                   "configurations mean energy/none",
-                                  choices=("gizmo", "energy", "none"),
+                                  choices=("gizmo", "energy", "none", "gizmo_lab"),
                                   legacy={True: "energy", False: "none"}),
         "viscous_operator": Option(str, "auto", "delta_plus_sph's viscous term: auto (the "
                                    "method's own: monaghan_cleary), monaghan_cleary (K V_i "
@@ -183,6 +186,15 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                    "above 1 the switch never gives full upwinding at a "
                                    "monotone face)",
                                    lo=0.0, lo_open=True, hi=10.0),
+        "velocity_reconstruction": Option(str, "invariant", "wcmfm's pairwise limiter of the "
+                                          "reconstructed face velocities: invariant (no "
+                                          "sign preservation: Galilean invariant) or gizmo "
+                                          "(each lab-frame component kept from crossing zero "
+                                          "where both particles' values have one sign, as "
+                                          "GIZMO's face reconstruction does for every "
+                                          "quantity; not Galilean invariant; "
+                                          "docs/gizmo_parity.md)",
+                                          choices=("invariant", "gizmo")),
         "flux_pressure": Option(str, "auto", "pressure in the momentum flux: auto (the "
                                 "method's own: absolute for wcmfm, relative for "
                                 "delta_plus_sph), absolute (p*, as GIZMO) or relative (p* - "

@@ -18,8 +18,8 @@ from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
 from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
                       pressure_cap, scaled_jump_velocities, upwind_factor)
-from .viscosity import (VISC_GIZMO, face_viscosity, gizmo_viscous_face_force,
-                        viscous_face_force)
+from .viscosity import (VISC_GIZMO, VISC_GIZMO_LAB, face_viscosity, gizmo_viscous_face_force,
+                        lab_frame_cap, viscous_face_force)
 
 RIEMANN_HLLC = 0
 RIEMANN_KT = 1
@@ -101,14 +101,15 @@ def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb
     fo = 0.5 * (fcea + fceb) > FCE_LEAKY_FACE     # a leaky face: first-order states
     psi1 = prm.psi1
     psi2 = prm.psi2
+    vsign = prm.velocity_sign     # GIZMO's sign preservation of the velocities too
     rho_L, rho_R = reconstruct_pair(rhoa, rhob, gra, grb, hx, hy, hz, psi1, psi2, True, fo)
     p_L, p_R = reconstruct_pair(pa, pb, gpa, gpb, hx, hy, hz, psi1, psi2, True, fo)
     vx_L, vx_R = reconstruct_pair(vxa, vxb, (Ja[0], Ja[1], Ja[2]), (Jb[0], Jb[1], Jb[2]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     vy_L, vy_R = reconstruct_pair(vya, vyb, (Ja[3], Ja[4], Ja[5]), (Jb[3], Jb[4], Jb[5]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     vz_L, vz_R = reconstruct_pair(vza, vzb, (Ja[6], Ja[7], Ja[8]), (Jb[6], Jb[7], Jb[8]),
-                                  hx, hy, hz, psi1, psi2, False, fo)
+                                  hx, hy, hz, psi1, psi2, vsign, fo)
     dm = 0.0
     if prm.frame == FRAME_EULERIAN:
         vx_L, vy_L, vz_L, vx_R, vy_R, vz_R = _scaled_lab_jump(
@@ -162,6 +163,9 @@ def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb
         vx, vy, vz = _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, vxb - vxa, vyb - vya,
                                     vzb - vza, eta_f, prm.visc_limit, c_s, Ax, Ay, Az, Aabs,
                                     nx, ny, nz, rhoa, rhob, ma, mb, prm.dt_inv)
+        if prm.visc_limit == VISC_GIZMO_LAB:
+            vx, vy, vz = lab_frame_cap(vx, vy, vz, 0.5 * (vxa + vxb), 0.5 * (vya + vyb),
+                                       0.5 * (vza + vzb), ma, mb, prm.dt_inv)
         Fx += vx
         Fy += vy
         Fz += vz
@@ -211,7 +215,7 @@ def _face_frame_normal_velocities(vxa, vya, vza, vxb, vyb, vzb, vx_L, vy_L, vz_L
 def _viscous_force(dx, dy, dz, r, rinv, Ja, Jb, dvx, dvy, dvz, eta_f, visc_limit, c_s, Ax, Ay,
                    Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, dt_inv):
     """The viscous + SFS face force +tau . A of face viscosity eta_f > 0 (paper eq. 4.2)."""
-    if visc_limit == VISC_GIZMO:
+    if visc_limit == VISC_GIZMO or visc_limit == VISC_GIZMO_LAB:
         return gizmo_viscous_face_force(Ja, Jb, dvx, dvy, dvz, dx, dy, dz, r, rinv, eta_f,
                                         Ax, Ay, Az, Aabs, nx, ny, nz, rhoa, rhob, ma, mb, c_s,
                                         dt_inv)

@@ -32,6 +32,7 @@ nav:
       - Contents: notebook/index.md
       - The paper's case at small N: notebook/paper.md
       - WCMFM against GIZMO: notebook/gizmo.md
+      - GIZMO parity, pass by pass: gizmo_parity.md
       - Numerical dissipation, low Mach: notebook/low_mach.md
       - Noise mitigation: notebook/noise_mitigation.md
       - δ+-SPH beside WCMFM: notebook/delta_plus.md

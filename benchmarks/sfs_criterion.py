@@ -3,6 +3,7 @@ from each band against the run that differs from it only in [sfs], at t = 9 and 
 whether it takes the noise and spares the rest (issue 46; docs/sfs_models.md).
 
     python benchmarks/sfs_criterion.py runs/sfs_models [--times 9 14] [--markdown out.md]
+        [--figure out.png --runs dplus_48 dplus_hps_48 ...]
 
 A run *meets the criterion* at a time when it withdraws at least half of the noise band's
 energy (k > k_kern), the deficit band (k_kern/2 < k <= k_kern) holds at least the energy of
@@ -126,12 +127,44 @@ def table(rows, dns_peak, times=(9.0, 14.0)):
     return "\n".join(out)
 
 
+def figure(study, runs, path, times=(9.0, 14.0)):
+    """E(k) of ``runs`` at ``times`` (one panel each) with k_kern/2 and k_kern marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, len(times), figsize=(5.2 * len(times), 4.2), sharey=True)
+    for ax, w in zip(np.atleast_1d(axes), times):
+        k_kern = None
+        for name in runs:
+            f = Path(study) / name / "analysis" / f"spectrum_t{w:.2f}.csv"
+            if not f.exists():
+                continue
+            d = np.loadtxt(f, delimiter=",", skiprows=1)
+            ax.loglog(d[1:, 0], d[1:, 1], label=name)
+            b = run_bands(Path(study) / name, (w,))
+            k_kern = b[w]["k_kern"] if w in b else k_kern
+        if k_kern:
+            for q, ls in ((0.5, ":"), (1.0, "--")):
+                ax.axvline(q * k_kern, color="k", ls=ls, lw=0.8)
+        ax.set_title(f"t = {w:g} (dotted: k_kern/2, dashed: k_kern)")
+        ax.set_xlabel("k")
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("E(k)")
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("study")
     ap.add_argument("--times", nargs=2, type=float, default=[9.0, 14.0])
     ap.add_argument("--markdown", help="also write the table to this file")
+    ap.add_argument("--figure", help="draw the spectra of --runs to this file")
+    ap.add_argument("--runs", nargs="*", default=[])
     a = ap.parse_args(argv)
+    if a.figure:
+        figure(a.study, a.runs, a.figure, tuple(a.times))
     rows, dns_peak = evaluate(a.study, tuple(a.times))
     text = table(rows, dns_peak, tuple(a.times))
     print(text)

@@ -369,3 +369,14 @@ def test_sfs_pairs_match_runs_that_differ_only_in_the_model():
                        "w_f05": cfg(32, "sigma", 0.5, "c"), "w48": cfg(48, out="d"),
                        "w48_f1": cfg(48, "sigma", 1.0, "e"), "lone": cfg(24, "sigma", 1.0)})
     assert pairs == [("w", "w_f1", 1.0), ("w", "w_f05", 0.5), ("w48", "w48_f1", 1.0)]
+
+
+def test_sfs_pairs_fill_in_options_a_run_did_not_write():
+    """A run written before an option existed pairs with a run that writes its default, and
+    not with one that sets another value."""
+    from sphles.diagnostics.bands import sfs_pairs
+    old = '[case]\nn = 32\n[scheme]\nmethod = "wcmfm"\n[sfs]\nmodel = "none"\n'
+    new = ('[case]\nn = 32\n[scheme]\nmethod = "wcmfm"\nvelocity_reconstruction = "{}"\n'
+           '[sfs]\nmodel = "sigma"\nfilter_width = 1.0\n')
+    assert sfs_pairs({"old": old, "new": new.format("invariant")}) == [("old", "new", 1.0)]
+    assert sfs_pairs({"old": old, "new": new.format("gizmo")}) == []

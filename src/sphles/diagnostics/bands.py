@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.snapshots import read_snapshot
+from ..config import SCHEMA
 from ..study import IGNORED_KEYS
 from .analyze import analysis_groups
 
@@ -84,6 +85,12 @@ def sfs_width_and_rest(config):
     cfg = tomllib.loads(config) if isinstance(config, str) else dict(config)
     sfs = cfg.pop("sfs", {})
     f = float(sfs.get("filter_width", 0.0)) if sfs.get("model", "none") != "none" else 0.0
+    # an option the run's version did not write yet (added since) has its default: two
+    # runs that differ only in that are the same configuration
+    for sec, opts in SCHEMA.items():
+        if sec in cfg:
+            for k, opt in opts.items():
+                cfg[sec].setdefault(k, opt.default)
     rest = {sec: {k: v for k, v in vals.items() if (sec, k) not in IGNORED_KEYS}
             for sec, vals in cfg.items()}
     return f, json.dumps(rest, sort_keys=True)

@@ -203,5 +203,9 @@ register_model("wale", 0.5, "Nicoud & Ducros 1999, Flow Turb. Combust. 62, 183"
 register_model("vreman", 0.07, "Vreman 2004, Phys. Fluids 16, 3670; c = 2.5 C_s^2"
                )(_phys.vreman_viscosity)
 
-# the models with passes of their own register themselves (after the registry exists)
-from . import sfs_models  # noqa: E402,F401
+# the built-in models with passes of their own (sphles.sfs_models imports nothing of this
+# module: no import circle)
+from .sfs_models import MODELS as _BUILT_IN  # noqa: E402
+
+for _model in _BUILT_IN:
+    register_sfs_model(**_model)

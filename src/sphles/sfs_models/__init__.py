@@ -1,5 +1,6 @@
 """SFS models with fields and passes of their own (docs/sfs_models.md; docs/method.md
-section 5b), registered with :func:`sphles.sfs.register_sfs_model` on import:
+section 5b), which :mod:`sphles.sfs` registers (``MODELS``, the arguments of
+:func:`sphles.sfs.register_sfs_model`):
 
 - ``high_pass_sigma`` (:mod:`.high_pass`): the sigma viscosity of the small-scale gradient
   J' = J - <J>_K, acting on the small-scale velocity v' = v - <v>_K only (variational
@@ -13,4 +14,7 @@ section 5b), registered with :func:`sphles.sfs.register_sfs_model` on import:
   the part of each pair's velocity difference that the resolved (linear) field does not
   explain, at a rate set by that residual's own size.
 """
-from . import delta_les, dynamic, high_pass, noise_drag  # noqa: F401  (registration)
+from . import delta_les, dynamic, high_pass, noise_drag
+
+#: The models' registrations, in the order sphles.sfs registers them.
+MODELS = (high_pass.MODEL, dynamic.MODEL, delta_les.MODEL, noise_drag.MODEL)

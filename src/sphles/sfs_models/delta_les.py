@@ -28,7 +28,7 @@ from ..engine import GATHER, Pass
 from ..jit import physics
 from ..kernels import kernel_w_f_inv
 from ..physics.sfs import smagorinsky_viscosity
-from ..sfs import register_sfs_model
+from .filters import model_spec
 
 #: C_delta of the turbulent density diffusion (module docstring)
 C_DELTA = 1.5
@@ -73,7 +73,9 @@ PASSES = (
          pair=density_pair, finish=density_finish, timer="sfs"),
 )
 
-register_sfs_model(
+#: The model's registration (sphles.sfs.register_sfs_model, which sphles.sfs calls: the
+#: models do not import sphles.sfs, so that the registry and they form no import circle).
+MODEL = model_spec(
     "delta_les", 0.12,
     "delta-LES-SPH (Di Mascio et al. 2017; Antuono et al. 2021): Smagorinsky (C_s) and a "
     "turbulent density diffusion (C_delta = 1.5) for delta+-SPH; docs/method.md section 5b",

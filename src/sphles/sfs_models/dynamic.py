@@ -25,8 +25,7 @@ import math
 from ..engine import GATHER, PARTICLE, Field, Pass
 from ..jit import define, physics
 from ..physics.passes import filter_width
-from ..sfs import register_sfs_model
-from .filters import neighbour_weight, self_weight
+from .filters import model_spec, neighbour_weight, self_weight
 
 #: alpha^2: (grid + test filter width / grid filter width)^2 (module docstring)
 ALPHA2 = 4.0
@@ -170,7 +169,9 @@ PASSES = (
          shape=PARTICLE, update=coefficient_update, timer="sfs"),
 )
 
-register_sfs_model(
+#: The model's registration (sphles.sfs.register_sfs_model, which sphles.sfs calls: the
+#: models do not import sphles.sfs, so that the registry and they form no import circle).
+MODEL = model_spec(
     "lagrangian_dynamic", 1.5,
     "Smagorinsky with the Germano-identity coefficient averaged along particle paths "
     "(Meneveau, Lund & Cabot 1996, J. Fluid Mech. 319, 353; constant: theta of the "

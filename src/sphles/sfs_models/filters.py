@@ -51,3 +51,8 @@ def add_force(force, acc, i, F, m):
 def zero_force_init(ins, i, Si, prm):
     """A force pass's accumulator: (0, 0, 0)."""
     return 0.0, 0.0, 0.0
+
+
+def model_spec(name, constant, reference, **parts):
+    """The arguments of sphles.sfs.register_sfs_model for a model of this package."""
+    return dict(name=name, constant=constant, reference=reference, **parts)

@@ -31,9 +31,8 @@ from ..kernels import kernel_w_f_inv
 from ..jit import physics
 from ..physics.passes import filter_width
 from ..physics.sfs import sigma_viscosity
-from ..sfs import register_sfs_model
 from .filters import (MODEL_VISCOSITY, MONAGHAN_CLEARY_K, SMALL_SCALE_VELOCITY, add_force,
-                      neighbour_weight, self_weight, zero_force_init)
+                      model_spec, neighbour_weight, self_weight, zero_force_init)
 
 
 # -- the filter: <v>_K and <J>_K, then v', J' and eta' -----------------------------------------
@@ -125,7 +124,9 @@ PASSES = (
          mirror="---", timer="sfs"),
 )
 
-register_sfs_model(
+#: The model's registration (sphles.sfs.register_sfs_model, which sphles.sfs calls: the
+#: models do not import sphles.sfs, so that the registry and they form no import circle).
+MODEL = model_spec(
     "high_pass_sigma", 1.35,
     "sigma (Nicoud et al. 2011) of J - <J>_K acting on v - <v>_K: the small-small "
     "variational-multiscale form (Hughes, Mazzei & Jansen 2000; Vreman 2003; Stolz, "

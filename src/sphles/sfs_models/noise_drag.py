@@ -30,8 +30,7 @@ import math
 from ..engine import ANTISYMMETRIC, Pass
 from ..jit import physics
 from ..kernels import kernel_w_inv
-from ..sfs import register_sfs_model
-from .filters import MODEL_RATE, add_force, neighbour_weight, zero_force_init
+from .filters import MODEL_RATE, add_force, model_spec, neighbour_weight, zero_force_init
 
 
 @physics
@@ -116,7 +115,9 @@ PASSES = (
          timer="sfs"),
 )
 
-register_sfs_model(
+#: The model's registration (sphles.sfs.register_sfs_model, which sphles.sfs calls: the
+#: models do not import sphles.sfs, so that the registry and they form no import circle).
+MODEL = model_spec(
     "noise_drag", 1.0,
     "sphles' own (docs/method.md section 5b): a pairwise drag on the part of the pair "
     "velocity difference (paper eq. 4.5) that the resolved linear field does not explain, "

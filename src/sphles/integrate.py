@@ -68,10 +68,7 @@ class Simulation:
         #: whether the SFS model's passes run (a model with a filter width)
         self.sfs_active = model is not None and cfg.sfs.filter_width != 0.0
         passes = scheme.passes
-        if self.sfs_active:
-            if model.schemes and scheme.name not in model.schemes:
-                raise ConfigError(f"sfs.model = {model.name!r} is defined for "
-                                  f"{', '.join(model.schemes)}, not {scheme.name}")
+        if self.sfs_active:       # (config._cross_checks refuses a model for another scheme)
             # the model's own fields join the scheme's (allocation, sorting, halos,
             # checkpoints and snapshots follow from the one table)
             own = tuple(f for f in model.fields if not scheme.has_field(f.name))

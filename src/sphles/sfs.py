@@ -51,7 +51,6 @@ from .physics.passes import filter_width, row9
 
 #: The stages of an evaluation at which a model's passes run (module docstring).
 VISCOSITY, FORCES = "viscosity", "forces"
-STAGES = (VISCOSITY, FORCES)
 
 
 @dataclass(frozen=True)
@@ -77,12 +76,17 @@ class SFSModel:
 _MODELS: dict[str, SFSModel | None] = {"none": None}
 
 
+def _compiled(fn):
+    """A model function compiled with jit.physics (as given, if it already is)."""
+    return fn if hasattr(fn, "py_func") else physics(fn)
+
+
 def register_model(name: str, constant: float, reference: str = "", *, replace=False):
     """Decorator registering ``fn(J, rho, delta, C) -> eta_SFS`` under ``name``."""
     def wrap(fn):
         if name in _MODELS and not replace:
             raise ValueError(f"SFS model {name!r} is already registered")
-        compiled = fn if hasattr(fn, "py_func") else physics(fn)
+        compiled = _compiled(fn)
         _MODELS[name] = SFSModel(name, compiled, float(constant), reference or (fn.__doc__ or ""))
         return compiled
     return wrap
@@ -111,9 +115,7 @@ def register_sfs_model(name: str, constant: float, reference: str, *, fields=(),
             if p not in by_name:
                 raise ValueError(f"SFS model {name!r}: stage names pass {p!r}, which it does "
                                  f"not declare")
-    compiled = None
-    if function is not None:
-        compiled = function if hasattr(function, "py_func") else physics(function)
+    compiled = _compiled(function) if function is not None else None
     _MODELS[name] = SFSModel(name, compiled, float(constant), reference, tuple(fields),
                              tuple(passes), {VISCOSITY: tuple(viscosity), FORCES: tuple(forces)},
                              tuple(schemes))

@@ -24,7 +24,7 @@ import math
 
 from ..engine import GATHER, PARTICLE, Field, Pass
 from ..jit import define, physics
-from ..physics.passes import filter_width
+from ..physics.passes import filter_width, row9
 from .filters import model_spec, neighbour_weight, self_weight
 
 #: alpha^2: (grid + test filter width / grid filter width)^2 (module docstring)
@@ -65,8 +65,7 @@ def prepare_update(ins, outs, i, h, box, prm):
     """The set to test-filter: v, v v, |S| S, S of particle i."""
     v, J = ins
     (a,) = outs
-    s, sn = deviatoric_strain((J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5],
-                               J[i, 6], J[i, 7], J[i, 8]))
+    s, sn = deviatoric_strain(row9(J, i))
     u = (v[i, 0], v[i, 1], v[i, 2])
     vv = (u[0] * u[0], u[0] * u[1], u[0] * u[2], u[1] * u[1], u[1] * u[2], u[2] * u[2])
     for c in range(3):
@@ -150,8 +149,7 @@ def coefficient_update(ins, outs, i, h, box, prm):
     c_delta2 = 0.0
     if imm > 0.0 and ilm > 0.0:
         c_delta2 = 0.5 * ilm / imm
-    _, sn = deviatoric_strain((J[i, 0], J[i, 1], J[i, 2], J[i, 3], J[i, 4], J[i, 5],
-                               J[i, 6], J[i, 7], J[i, 8]))
+    _, sn = deviatoric_strain(row9(J, i))
     eta_sfs[i] = rho[i] * c_delta2 * sn
 
 

@@ -30,6 +30,7 @@ import math
 from ..engine import ANTISYMMETRIC, Pass
 from ..jit import physics
 from ..kernels import kernel_w_inv
+from ..physics.passes import row9
 from .filters import MODEL_RATE, add_force, model_spec, neighbour_weight, zero_force_init
 
 
@@ -40,11 +41,6 @@ def linear_residual(dvx, dvy, dvz, Ja, Jb, dx, dy, dz):
     ry = dvy - 0.5 * ((Ja[3] + Jb[3]) * dx + (Ja[4] + Jb[4]) * dy + (Ja[5] + Jb[5]) * dz)
     rz = dvz - 0.5 * ((Ja[6] + Jb[6]) * dx + (Ja[7] + Jb[7]) * dy + (Ja[8] + Jb[8]) * dz)
     return rx, ry, rz
-
-
-@physics
-def _row9(J, k):
-    return (J[k, 0], J[k, 1], J[k, 2], J[k, 3], J[k, 4], J[k, 5], J[k, 6], J[k, 7], J[k, 8])
 
 
 # -- the residual's size and the rate ------------------------------------------------------
@@ -61,7 +57,7 @@ def residual_pair(acc, ins, i, j, dx, dy, dz, r2, prm, kid):
     if w == 0.0:
         return acc
     d = linear_residual(v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2],
-                        _row9(J, i), _row9(J, j), dx, dy, dz)
+                        row9(J, i), row9(J, j), dx, dy, dz)
     return acc[0] + w * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), acc[1] + w
 
 

@@ -1,7 +1,8 @@
 """2-D Taylor-Green vortex against the exact Navier-Stokes solution, for each scheme.
 
-v = V0 exp(-2 nu t) (sin x cos y, -cos x sin y) on [0, 2 pi)^2 (thin periodic z, 8 layers),
-so e_v decays as exp(-4 nu t).  Prints per run: the decay rate from a fit of ln e_v over
+v = V0 exp(-2 nu t) (sin x cos y, -cos x sin y) on [0, 2 pi)^2 (planar: case.dimension = 2;
+``--dimension 3``: the thin periodic 3-D box of 8 layers of the runs before the native 2-D
+mode, kept for comparison), so e_v decays as exp(-4 nu t).  Prints per run: the decay rate from a fit of ln e_v over
 t > t_end/10 against 4 nu, and the relative L2 velocity error at t_end (particles at their
 positions against the exact field there), with the observed order between resolutions.
 
@@ -25,6 +26,9 @@ the disorder's), and the run's viscous operator against nu lap u (factor and sca
 the run's densities.
 
     python benchmarks/tgv2d_convergence.py --re 100 --n 25 50 100 --t-end 2
+    # the vortex of the SPH literature (Re = 100 in its unit box) to t = 4 pi, native and thin:
+    python benchmarks/tgv2d_convergence.py --methods delta_plus_sph --n 50 --re 15.915494 \
+        --t-end 12.566371 --dimension 2 3
     python benchmarks/tgv2d_convergence.py --methods delta_plus_sph --set scheme.n_ngb=268
     python benchmarks/tgv2d_convergence.py --methods delta_plus_sph --n 32 64 --reference compressible
     # delta+-SPH with every operator consistent: from the lattice the break-up excites a
@@ -82,19 +86,20 @@ def error_split(x, dv, ref_norm2, kmax):
     return math.sqrt(smooth / norm), math.sqrt((total - smooth) / norm)
 
 
-def tgv_config(method, n, re, mach, extra):
+def tgv_config(method, n, re, mach, extra, dimension=2):
     c_s = 1.0 / mach
     return load_config(None, ["run.progress_interval=1e9", "case.name=taylor_green_2d",
                               f"case.n={n}", "case.layers=8", "case.velocity=1.0",
+                              f"case.dimension={dimension}",
                               f"fluid.c_s={c_s}", f"fluid.p_ref={0.25 * c_s * c_s}",
                               f"fluid.eta={1.0 / re}", f'scheme.method="{method}"', *extra])
 
 
-def run(method, n, re, t_end, mach, extra, stops=(), at_stop=None):
+def run(method, n, re, t_end, mach, extra, stops=(), at_stop=None, dimension=2):
     """The run to t_end; ``at_stop(sim)`` is called at each of the times ``stops`` (the steps
     are cut to land on them)."""
     nu = 1.0 / re                        # V0 = 1, k = 1
-    sim = Simulation(tgv_config(method, n, re, mach, extra))
+    sim = Simulation(tgv_config(method, n, re, mach, extra, dimension))
     vol = float(np.prod(sim.box))
     ts, es = [0.0], [0.5 * float(np.sum(sim.state.m * np.sum(sim.state.v ** 2, 1))) / vol]
     stops = sorted(t for t in stops if 0.0 < t <= t_end)
@@ -210,7 +215,8 @@ def arrangement_errors(sim, kmax, extra):
     out = []
     for eta in (cfg.fluid.eta, 0.0):
         probe = Simulation(tgv_config("delta_plus_sph", cfg.case.n, 1.0, 1.0 / cfg.fluid.c_s,
-                                      keep + [f"fluid.eta={eta}"]), state=st)
+                                      keep + [f"fluid.eta={eta}"], cfg.case.dimension),
+                           state=st)
         probe.backend.upload({"rho": rho})
         probe.evaluate()
         out.append((probe.state.x, probe.host("J")[0], probe.acc[:, :2].copy()))
@@ -236,6 +242,9 @@ def main(argv=None):
     ap.add_argument("--mach", type=float, default=0.1, help="V0 / c_s")
     ap.add_argument("--t-end", type=float, default=2.0)
     ap.add_argument("--set", nargs="*", default=[], help="more config overrides")
+    ap.add_argument("--dimension", nargs="+", type=int, choices=(2, 3), default=[2],
+                    help="2: planar runs (the default); 3: the thin periodic 3-D box of 8 "
+                         "layers; both: the table has a row for each")
     ap.add_argument("--reference", choices=("incompressible", "compressible"),
                     default="incompressible",
                     help="compressible: also the error against the weakly compressible "
@@ -273,7 +282,8 @@ def main(argv=None):
     def order(prev, n, e):
         return "" if prev is None else f"{math.log(prev[1] / e) / math.log(n / prev[0]):.2f}"
 
-    for method in a.methods:
+    for method, dim in [(m, d) for m in a.methods for d in a.dimension]:
+        label = method if dim == 2 else f"{method} (thin 3-D)"
         prev = prev_wc = None
         for n in a.n:
             hist = None
@@ -282,7 +292,7 @@ def main(argv=None):
                 hist = mode_history(compressible_tgv2d.CompressibleTGV2D(64, re=a.re,
                                                                          mach=a.mach))
             rate, err, steps, wall, sim = run(method, n, a.re, a.t_end, a.mach, a.set,
-                                              a.mode_times, hist)
+                                              a.mode_times, hist, dim)
             if hist is not None:
                 period = math.pi * a.mach          # of the k = 2 sound wave: 2 pi / (2 c_s)
                 l2, env, k = last_period(hist.history, a.t_end, period)
@@ -290,10 +300,10 @@ def main(argv=None):
                       f"compressible rms {l2:.3e}, acoustic envelope {env:.3e}", flush=True)
             if a.save:
                 Path(a.save).mkdir(parents=True, exist_ok=True)
-                np.savez(Path(a.save) / f"{method}_{n}.npz", x=sim.state.x, v=sim.state.v,
+                np.savez(Path(a.save) / f"{method}_{n}{'' if dim == 2 else '_thin'}.npz", x=sim.state.x, v=sim.state.v,
                          m=sim.state.m, rho=sim.host("rho")[0], t=sim.t,
                          overrides=np.array(a.set))
-            row = f"| {method} | {n} | {rate - 1.0:+.4f} | {err:.3e} | {order(prev, n, err)} |"
+            row = f"| {label} | {n} | {rate - 1.0:+.4f} | {err:.3e} | {order(prev, n, err)} |"
             if wc:
                 x = sim.state.x
                 uv = ref[0].velocity_at(x[:, 0], x[:, 1])    # once: both tables use it

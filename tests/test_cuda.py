@@ -315,3 +315,18 @@ def test_sfs_models_with_passes_match_cpu(method, model, fields):
     cpu, gpu = _pair(f'scheme.method="{method}"', f'sfs.model="{model}"',
                      f"sfs.filter_width={f}")
     _steps_match_and_conserve(cpu, gpu, 2, ("acc",) + fields)
+
+
+@pytest.mark.parametrize("method", ["wcmfm", "delta_plus_sph"])
+def test_planar_run_matches_cpu(method):
+    """A planar run (case.dimension = 2: the planar kernel id, one layer of cells in the
+    device grid, the 2x2 MLS inverse) on a jittered 12^2 vortex: three steps give the CPU's
+    state and fields; momentum is conserved and v_z stays zero."""
+    over = ["case.name=taylor_green_2d", "case.dimension=2", "case.n=12", "scheme.n_ngb=0",
+            f'scheme.method="{method}"']
+    fields = (("rho", "acc", "J", "kappa", "vsig") if method == "wcmfm" else
+              ("rho", "drho", "acc", "J", "du", "vsig"))
+    cpu, gpu = _pair(*over)
+    assert gpu.backend.dimension == 2
+    _steps_match_and_conserve(cpu, gpu, 3, fields)
+    assert np.all(gpu.state.v[:, 2] == 0.0)

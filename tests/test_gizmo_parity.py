@@ -165,7 +165,7 @@ def test_face_closure_error_of_a_one_sided_stencil_triggers_the_safeguards():
         s = (w[:, None] * p).sum(axis=0)
         E6 = (E[0, 0], E[0, 1], E[0, 2], E[1, 1], E[1, 2], E[2, 2])
         B, _ = mls_inverse(E6)
-        return face_closure_error(B, tuple(s), E6)
+        return face_closure_error(B, tuple(s), E6, kid)
     assert fce_of(pts) < 1e-12
     corner = pts[(pts[:, 0] >= 0) & (pts[:, 1] >= 0) & (pts[:, 2] >= 0)]
     assert neighbour_factor(1.0, fce_of(corner)) > 1.0

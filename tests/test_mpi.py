@@ -215,10 +215,15 @@ def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
     ["scheme.frame=eulerian"],
     ["sfs.model=sigma", "sfs.filter_width=1.0"],
     ["run.precision=float32"],
-    # 2-D: without the GIZMO viscous limiter, whose switch on a pair's viscous work (zero up
-    # to round-off along the thin z axis of a 2-D flow) turns round-off into 1e-7 of the
-    # z-force in one step; docs/parallel.md
-    ["case.name=taylor_green_2d", "case.n=16", "scheme.viscous_limiter=none"],
+    # thin 3-D: without the GIZMO viscous limiter, whose switch on a pair's viscous work
+    # (zero up to round-off along the thin z axis of a 2-D flow) turns round-off into 1e-7
+    # of the z-force in one step; docs/parallel.md
+    ["case.name=taylor_green_2d", "case.dimension=3", "case.n=16",
+     "scheme.viscous_limiter=none"],
+    # planar (case.dimension = 2): one layer of cells in the decomposition, both schemes
+    ["case.name=taylor_green_2d", "case.n=20", "case.jitter=0.3"],
+    ["case.name=taylor_green_2d", "case.n=20", "case.jitter=0.3",
+     "scheme.method=delta_plus_sph"],
     # noise mitigation: the shifting and mitigation passes' halos, mass exchange
     ["scheme.shifting=closure", "scheme.density_diffusion=0.1"],
     ["scheme.shifting=delta_plus"],
@@ -233,7 +238,8 @@ def test_cuda_backend_on_two_ranks_matches_one_process(tmp_path):
     ["sfs.model=noise_drag", "sfs.filter_width=1.0"],
     ["scheme.method=delta_plus_sph", "sfs.model=high_pass_sigma", "sfs.filter_width=1.0"],
     ["scheme.method=delta_plus_sph", "sfs.model=delta_les", "sfs.filter_width=0.25"],
-], ids=["eulerian", "sigma", "float32", "2d", "shifting_closure_dd", "shifting_delta_plus",
+], ids=["eulerian", "sigma", "float32", "2d_thin", "planar", "planar_delta_plus",
+        "shifting_closure_dd", "shifting_delta_plus",
         "delta_plus_sph", "delta_plus_rate_options", "lagrangian_dynamic", "noise_drag",
         "delta_plus_high_pass_sigma", "delta_les"])
 def test_options_work_on_two_ranks(tmp_path, option):

@@ -12,14 +12,19 @@ from sphles.parallel import Serial, global_median
 @pytest.mark.parametrize("case", [
     ["case.name=taylor_green", "case.jitter=0.3"],
     ["case.name=uniform", "case.jitter=0.5"],
-    ["case.name=taylor_green_2d", "case.jitter=0.2"],
+    ["case.name=taylor_green_2d", "case.jitter=0.2", "case.dimension=3"],
     ["case.name=sound_wave", "case.jitter=0.1"],
+    # planar
+    ["case.name=taylor_green_2d", "case.jitter=0.2"],
+    ["case.name=double_shear_layer", "case.jitter=0.2"],
+    ["case.name=uniform", "case.jitter=0.5", "case.dimension=2"],
+    ["case.name=sound_wave", "case.jitter=0.1", "case.dimension=2"],
 ])
 def test_a_share_of_the_lattice_is_those_rows_of_the_whole_state(case):
     cfg = load_config(None, ["case.n=8"] + case)
     whole = make_initial_state(cfg)
     assert particle_count(cfg) == whole.n
-    for a, b in ((0, 5), (37, 200), (whole.n - 3, whole.n)):
+    for a, b in ((0, 5), (37, min(200, whole.n)), (whole.n - 3, whole.n)):
         part = make_initial_state(cfg, (a, b))
         for k in ("x", "v", "m", "ids"):
             assert np.array_equal(getattr(part, k), getattr(whole, k)[a:b]), (k, a, b)

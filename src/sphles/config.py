@@ -57,7 +57,12 @@ def _snapshot_list(v):
     return None
 
 
-CASES = ("taylor_green", "taylor_green_2d", "sound_wave", "uniform", "snapshot")
+CASES = ("taylor_green", "taylor_green_2d", "double_shear_layer", "sound_wave", "uniform",
+         "snapshot")
+#: The dimension of a case where case.dimension = 0 (auto); cases not named here are 3-D.
+CASE_DIMENSION = {"taylor_green_2d": 2, "double_shear_layer": 2}
+#: Cases that run in 2-D (natively, or as a thin 3-D box with case.dimension = 3) and in 3-D.
+PLANAR_CASES = ("taylor_green_2d", "double_shear_layer", "uniform", "sound_wave", "snapshot")
 
 
 def _band(v):
@@ -69,8 +74,15 @@ SFS_MODELS_BUILTIN = ("none", "sigma", "smagorinsky", "wale", "vreman")
 SCHEMA: dict[str, dict[str, Option]] = {
     "case": {
         "name": Option(str, "taylor_green", "initial condition", choices=CASES),
-        "n": Option(int, 32, "particles per dimension on the lattice (N = n^3; for the thin "
-                    "2-D/1-D cases n along the resolved directions)", lo=4, hi=4096),
+        "n": Option(int, 32, "particles per dimension on the lattice (N = n^3, n^2 in 2-D; "
+                    "for the thin 2-D/1-D cases n along the resolved directions)", lo=4,
+                    hi=16384),
+        "dimension": Option(int, 0, "spatial dimension of the run: 3, or 2 (a planar run: "
+                            "two coordinates, the kernels' 2-D normalisations, the 2-D "
+                            "neighbour number; docs/method.md section 8); 0 = the case's own "
+                            "(2 for taylor_green_2d and double_shear_layer, 3 otherwise); 3 "
+                            "with a 2-D case runs it as a thin periodic 3-D box of "
+                            "case.layers layers", choices=(0, 2, 3)),
         "velocity": Option(float, 1.0, "velocity amplitude V0 of the Taylor-Green vortex",
                            lo=0.0),
         "velocity_offset": Option(list, [0.0, 0.0, 0.0], "uniform velocity added to every "
@@ -86,6 +98,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
                          lo=1, hi=4096),
         "amplitude": Option(float, 1e-3, "relative density amplitude of the sound wave",
                             lo=0.0, hi=0.5),
+        "shear_thickness": Option(float, 80.0, "double_shear_layer: the layers' thickness "
+                                  "parameter rho_w of u = tanh(rho_w (y - 1/4)) in the unit "
+                                  "box (80: the thin layer of Minion & Brown 1997; 30: the "
+                                  "thick one)", lo=0.0, lo_open=True),
+        "perturbation": Option(float, 0.05, "double_shear_layer: amplitude delta of the "
+                               "perturbation v = delta V0 sin x", lo=0.0),
         "jitter": Option(float, 0.0, "random displacement of lattice positions, in units of "
                          "the lattice spacing (uniform in [-jitter/2, jitter/2] per axis); the "
                          "particles keep the velocity and density of their lattice sites",
@@ -132,8 +150,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "kernel": Option(str, "wendland_c4", "smoothing kernel",
                          choices=("cubic_spline", "quintic_spline", "wendland_c2",
                                   "wendland_c4", "wendland_c6")),
-        "n_ngb": Option(float, 128.0, "effective neighbour number N_ngb = (4 pi/3) H^3 n; "
-                        "allowed range depends on the kernel", lo=8, hi=2000),
+        "n_ngb": Option(float, 0.0, "effective neighbour number N_ngb = (4 pi/3) H^3 n (pi "
+                        "H^2 n in 2-D); 0 = 128 in 3-D and its 2-D counterpart by the "
+                        "kernel's support, pi (96/pi)^(2/3) = 30.70 (the same H in lattice "
+                        "spacings); allowed range depends on the kernel and the dimension",
+                        lo=0, hi=2000),
         "courant": Option(float, 0.4, "Courant factor C of the time step", lo=0.0, hi=1.0,
                           lo_open=True),
         "slope_limiter_tolerance": Option(int, 1, "0 = most conservative, 1 = default, "
@@ -359,6 +380,8 @@ class Config:
     def replace(self, overrides) -> "Config":
         """A new validated Config with ``section.key=value`` overrides applied."""
         d = self.to_dict()
+        for sec, key in getattr(self, "_auto", ()):     # resolved afresh (_resolve_auto)
+            d[sec][key] = SCHEMA[sec][key].default
         for item in overrides:
             _apply_override(d, item)
         return from_dict(d)
@@ -429,12 +452,40 @@ def from_dict(data: dict) -> Config:
     return cfg
 
 
+#: N_ngb of scheme.n_ngb = 0 in 3-D (in 2-D: kernels.planar_neighbour_number of it)
+DEFAULT_N_NGB = 128.0
+
+
+def _resolve_auto(cfg: Config):
+    """Fill in the automatic values (case.dimension = 0, scheme.n_ngb = 0) in place, so that
+    every reader sees the number the run uses; the names resolved are kept in
+    ``cfg._auto`` (Config.replace resolves them afresh)."""
+    from .kernels import planar_neighbour_number
+    auto = set()
+    if cfg.case.dimension == 0:
+        cfg.case.dimension = CASE_DIMENSION.get(cfg.case.name, 3)
+        auto.add(("case", "dimension"))
+    if cfg.scheme.n_ngb == 0.0:
+        cfg.scheme.n_ngb = (round(planar_neighbour_number(DEFAULT_N_NGB), 4)
+                            if cfg.case.dimension == 2 else DEFAULT_N_NGB)
+        auto.add(("scheme", "n_ngb"))
+    cfg._auto = frozenset(auto)
+
+
 def _cross_checks(cfg: Config):
-    from .kernels import N_NGB_RANGE
-    lo, hi = N_NGB_RANGE[cfg.scheme.kernel]
+    from .kernels import neighbour_number_range
+    _resolve_auto(cfg)
+    dim = cfg.case.dimension
+    if dim == 2 and cfg.case.name not in PLANAR_CASES:
+        raise ConfigError(f"case.dimension = 2: case {cfg.case.name!r} is three-dimensional; "
+                          f"the cases that run in 2-D: {', '.join(PLANAR_CASES)}")
+    if cfg.case.name == "double_shear_layer" and dim != 2:
+        raise ConfigError("case.dimension = 3: the double_shear_layer case is planar (2 or 0)")
+    lo, hi = neighbour_number_range(cfg.scheme.kernel, dim)
     if not lo <= cfg.scheme.n_ngb <= hi:
         raise ConfigError(f"scheme.n_ngb = {cfg.scheme.n_ngb:g}: expected a number in "
-                          f"[{lo}, {hi}] for kernel {cfg.scheme.kernel!r}")
+                          f"[{lo}, {hi}] for kernel {cfg.scheme.kernel!r} in {dim}-D (or 0: "
+                          f"the default of the dimension)")
     if cfg.case.relax_steps > 0:
         if cfg.case.name != "taylor_green":
             raise ConfigError(f"case.relax_steps = {cfg.case.relax_steps}: only the "
@@ -497,6 +548,12 @@ def _cross_checks(cfg: Config):
         raise ConfigError(f"sfs.model = {cfg.sfs.model!r}: expected one of "
                           + ", ".join(repr(m) for m in model_names()))
     model = get_model(cfg.sfs.model)
+    if model is not None and dim not in model.dimensions:
+        raise ConfigError(f"sfs.model = {cfg.sfs.model!r} is not defined in {dim}-D: "
+                          f"{model.planar_note or 'its dimensions are ' + str(model.dimensions)}")
+    if dim == 2 and cfg.case.velocity_offset[2] != 0.0:
+        raise ConfigError(f"case.velocity_offset = {cfg.case.velocity_offset!r}: a planar run "
+                          f"(case.dimension = 2) has no z velocity; set its third entry to 0")
     if model is not None and model.schemes and sc.method not in model.schemes:
         raise ConfigError(f"sfs.model = {cfg.sfs.model!r} is defined for "
                           f"{', '.join(model.schemes)} only, not scheme.method = "

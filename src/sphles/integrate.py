@@ -78,7 +78,8 @@ class Simulation:
         H = st.H
         n_total = st.n if _n_total is None else int(_n_total)
         if not np.all(H > 0):
-            H = np.full(st.n, lattice_smoothing_length(self.box, n_total, cfg.scheme.n_ngb))
+            H = np.full(st.n, lattice_smoothing_length(self.box, n_total, cfg.scheme.n_ngb,
+                                                       cfg.case.dimension))
         arrays = {"x": st.x, "v": st.v, "m": st.m, "H": H, "ids": st.ids}
         if scheme.initial_fields is not None and _restore is None:
             arrays.update(scheme.initial_fields(cfg, st, n_total, self.box))

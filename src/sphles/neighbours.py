@@ -18,16 +18,25 @@ from .jit import loop, physics
 from .physics.geometry import minimum_image
 
 
-def cell_layout(box, cell_min, split=2):
+def cell_layout(box, cell_min, split=2, dimension=3):
     """Number of cells per dimension (>= 1) so that every cell is at least ``cell_min /
     split`` wide, and the reach m = split (cells to visit either side) so that m cells span
-    the search radius ``cell_min``."""
+    the search radius ``cell_min``.  A planar run (``dimension`` 2: every z = 0, the box's
+    third length 1) has one layer of cells."""
     box = np.asarray(box, dtype=np.float64)
     # Cells of half the search radius: 5^3 cells of (r/2)^3 hold 15.6 r^3 of candidates
     # against 27 r^3 for 3^3 cells of width r (1.7x fewer distance checks).  The CUDA walk
     # uses finer cells and skips those beyond the search radius (backends/cuda.py).
     ncell = np.maximum(1, np.floor(box / (cell_min / split))).astype(np.int64)
+    if dimension == 2:
+        ncell[2] = 1
     return ncell, int(split)
+
+
+def periodic_length(box, dimension=3):
+    """The smallest periodic length of the box along the run's ``dimension`` axes: a search
+    radius must stay below half of it."""
+    return float(np.min(np.asarray(box, dtype=np.float64)[:dimension]))
 
 
 @loop(parallel=False)
@@ -267,26 +276,27 @@ def cell_order(cid, ncells_total, ids=None):
     return order, start
 
 
-def neighbour_list(x, R, box, capacity=0, ids=None, rows=None, hmax=None):
+def neighbour_list(x, R, box, capacity=0, ids=None, rows=None, hmax=None, dimension=3):
     """Neighbour list of positions ``x`` (in [0, box)) with search radii ``R``: every j with
     r_ij < max(R_i, R_j).  Builds the cell grid itself (see :func:`build_neighbour_list`),
     of cells for the search radius ``hmax`` (default max R; all ranks of a run pass the
-    global one), ordered within cells by ``ids`` if given; rows for the first ``rows``."""
+    global one), ordered within cells by ``ids`` if given; rows for the first ``rows``;
+    ``dimension`` 2: a planar run (cell_layout)."""
     box = np.asarray(box, dtype=x.dtype)
     hmax = float(np.max(R)) if hmax is None else float(hmax)
-    if 2.0 * hmax >= float(np.min(box)):
+    if 2.0 * hmax >= periodic_length(box, dimension):
         raise ValueError(f"search radius {hmax:.4g} exceeds half the smallest box length "
-                         f"{float(np.min(box)):.4g}")
-    ncell, reach = cell_layout(box, hmax)
+                         f"{periodic_length(box, dimension):.4g}")
+    ncell, reach = cell_layout(box, hmax, dimension=dimension)
     cid = cell_indices(x, box, ncell)
     order, cell_start = cell_order(cid, int(np.prod(ncell)), ids)
     return build_neighbour_list(x, R, box, ncell, reach, cell_start, order, capacity, rows)
 
 
-def morton_order(x, ids, box, hmax):
+def morton_order(x, ids, box, hmax, dimension=3):
     """(order, Morton cell rank of every particle) on the cell grid for search radius hmax:
     particles sorted along the Morton curve of the cells, by id within a cell."""
-    ncell, _ = cell_layout(box, hmax)
+    ncell, _ = cell_layout(box, hmax, dimension=dimension)
     cid = cell_indices(x, np.asarray(box, dtype=x.dtype), ncell)
     key = morton_cell_rank(ncell)[cid]
     return np.lexsort((ids, key)), key

@@ -58,7 +58,9 @@ class SFSModel:
     """A registered model: a pointwise ``function`` (run as the pass 'eddy_viscosity' at the
     viscosity stage; None for a model of passes only) and/or ``fields`` and ``passes`` of its
     own, run at the stages in ``stages`` ({stage: pass names in order; a name may repeat});
-    ``schemes``: the schemes it is defined for (empty: every scheme)."""
+    ``schemes``: the schemes it is defined for (empty: every scheme); ``dimensions``: the
+    spatial dimensions it is defined for, and ``planar_note`` why it is not in 2-D (the
+    configuration's error names it)."""
     name: str
     function: Callable | None   # compiled (numba dispatcher)
     constant: float             # published default constant
@@ -67,6 +69,8 @@ class SFSModel:
     passes: tuple = ()
     stages: dict = field(default_factory=dict)
     schemes: tuple = ()
+    dimensions: tuple = (2, 3)
+    planar_note: str = ""
 
     def stage(self, name):
         """Names of the model's passes run at stage ``name``, in order."""
@@ -81,19 +85,25 @@ def _compiled(fn):
     return fn if hasattr(fn, "py_func") else physics(fn)
 
 
-def register_model(name: str, constant: float, reference: str = "", *, replace=False):
-    """Decorator registering ``fn(J, rho, delta, C) -> eta_SFS`` under ``name``."""
+def register_model(name: str, constant: float, reference: str = "", *, replace=False,
+                   dimensions=(2, 3), planar_note=""):
+    """Decorator registering ``fn(J, rho, delta, C) -> eta_SFS`` under ``name`` (in a planar
+    run J's z row and column are zero: a model of J is defined there as for a planar 3-D
+    flow, unless ``dimensions`` leaves 2 out)."""
     def wrap(fn):
         if name in _MODELS and not replace:
             raise ValueError(f"SFS model {name!r} is already registered")
         compiled = _compiled(fn)
-        _MODELS[name] = SFSModel(name, compiled, float(constant), reference or (fn.__doc__ or ""))
+        _MODELS[name] = SFSModel(name, compiled, float(constant), reference or (fn.__doc__ or ""),
+                                 dimensions=tuple(dimensions), planar_note=planar_note)
         return compiled
     return wrap
 
 
 def register_sfs_model(name: str, constant: float, reference: str, *, fields=(), passes=(),
-                       viscosity=(), forces=(), function=None, schemes=(), replace=False):
+                       viscosity=(), forces=(), function=None, schemes=(), replace=False,
+                       dimensions=(3,), planar_note="its passes are built and tested in 3-D "
+                       "only"):
     """Register a model with fields and passes of its own (module docstring).
 
     ``passes``: :class:`sphles.engine.Pass` objects (any shape; a neighbour pass says in
@@ -104,7 +114,9 @@ def register_sfs_model(name: str, constant: float, reference: str, *, fields=(),
     schemes the model is defined for (empty: all).  The passes read the scheme's fields and
     parameter record (``prm.sfs_constant`` is the model's constant, ``prm.filter_width``
     f) and may read ``velocity`` and ``mass`` (bound to the evaluation's) and receive the
-    evaluation's step as ``h`` (0 at the first evaluation)."""
+    evaluation's step as ``h`` (0 at the first evaluation); ``dimensions``: those it is
+    defined for (default 3 only: a gather's constants, e.g. the Monaghan-Cleary K, are
+    dimensional), ``planar_note`` why not 2."""
     if name in _MODELS and not replace:
         raise ValueError(f"SFS model {name!r} is already registered")
     by_name = {p.name: p for p in passes}
@@ -118,7 +130,7 @@ def register_sfs_model(name: str, constant: float, reference: str, *, fields=(),
     compiled = _compiled(function) if function is not None else None
     _MODELS[name] = SFSModel(name, compiled, float(constant), reference, tuple(fields),
                              tuple(passes), {VISCOSITY: tuple(viscosity), FORCES: tuple(forces)},
-                             tuple(schemes))
+                             tuple(schemes), tuple(dimensions), planar_note)
     return _MODELS[name]
 
 
@@ -196,7 +208,10 @@ def eddy_viscosity(name: str, J, rho: float, delta: float, C: float | None = Non
                             m.constant if C is None else float(C)))
 
 
-register_model("sigma", 1.35, "Nicoud, Toda, Cabrit, Bose & Lee 2011, Phys. Fluids 23, 085106"
+register_model("sigma", 1.35, "Nicoud, Toda, Cabrit, Bose & Lee 2011, Phys. Fluids 23, 085106",
+               dimensions=(3,), planar_note="it vanishes identically for two-dimensional "
+               "flows (sigma_3 = 0: Nicoud et al. 2011, its design property), so it would "
+               "do nothing; use smagorinsky, wale or vreman"
                )(_phys.sigma_viscosity)
 register_model("smagorinsky", 0.17, "Smagorinsky 1963; C_s = 0.17 (Lilly 1967)"
                )(_phys.smagorinsky_viscosity)

@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from ..engine import ITERATED, SERIES_MAXS, SERIES_MINS, SERIES_SUMS
+from ..kernels import PLANAR
 
 
 class NeighbourRadiusError(RuntimeError):
@@ -54,6 +55,8 @@ class Backend:
         #: run's SFS model pass, integrate.Simulation)
         self.passes = {p.name: p for p in (scheme.passes if passes is None else passes)}
         self.params = params
+        #: the spatial dimension (2: a planar run, its kernel id's, kernels.kernel_dimension)
+        self.dimension = 2 if int(params.kid) >= PLANAR else 3
         self.box_array = np.asarray(box, dtype=np.float64)
         self.box = tuple(float(b) for b in self.box_array)
         self.n = int(n)

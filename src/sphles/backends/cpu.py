@@ -76,7 +76,7 @@ def summary_loop(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm,
             maxs[c, q] = -np.inf
         for i in range(c * n // T, (c + 1) * n // T):
             dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], H[i], prm.courant,
-                                   prm.eta, prm.dt_diffusion)
+                                   prm.eta, prm.dt_diffusion, prm.kid)
             s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                       vol[i], kappa[i], row9(J, i), eta_sfs[i], dt,
                                       closure[i], prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
@@ -410,14 +410,15 @@ class CPUBackend(Backend):
         """Re-sort particles into cell order (Morton curve of the cell grid), by id within a
         cell: the order is a function of the positions alone, as on every rank count."""
         x = self.f["x"]
-        order = nb.morton_order(x, self.f["ids"], self.box_array, hmax)[0]
+        order = nb.morton_order(x, self.f["ids"], self.box_array, hmax, self.dimension)[0]
         for k in self.scheme.sorted_fields:
             self.f[k] = np.ascontiguousarray(self.f[k][order])
 
     def _build(self, R):
         hmax = float(R.max(initial=0.0))
-        if 2.0 * hmax >= self.box_array.min():
-            raise NeighbourRadiusError(hmax, self.box_array.min())
+        box_min = nb.periodic_length(self.box_array, self.dimension)
+        if 2.0 * hmax >= box_min:
+            raise NeighbourRadiusError(hmax, box_min)
         t0 = time.perf_counter()
         self._build_list(R, R, hmax)
         self.add_time("neighbours", time.perf_counter() - t0)
@@ -427,7 +428,8 @@ class CPUBackend(Backend):
         owned ones R_own first), on the grid of search radius hmax, and its build state."""
         cap = int(1.15 * self._max_row) + 8 if self._max_row else 0
         self.neighbours = nb.neighbour_list(self.f["x"], R_all, self.box_array, cap,
-                                            ids=self.f["ids"], rows=self.n_own, hmax=hmax)
+                                            ids=self.f["ids"], rows=self.n_own, hmax=hmax,
+                                            dimension=self.dimension)
         nl = self.neighbours
         self._max_row = int(np.max(nl.end - nl.start, initial=0))
         self._R = R_own

@@ -262,7 +262,7 @@ def _k_summary(m, x, v, a, H, rho, vol, kappa, J, eta_sfs, vsig, closure, prm, s
             i += stride
             continue
         dt = particle_timestep(vol[i], vsig[i], rho[i], eta_sfs[i], H[i], prm.courant,
-                               prm.eta, prm.dt_diffusion)
+                               prm.eta, prm.dt_diffusion, prm.kid)
         s, lo, hi = summary_terms(m[i], row3(x, i), row3(v, i), row3(a, i), H[i], rho[i],
                                   vol[i], kappa[i], row9(J, i), eta_sfs[i], dt, closure[i],
                                   prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
@@ -646,10 +646,12 @@ class CUDABackend(Backend):
 
     def _build(self, R):
         """Cell grid for search radius R at the current positions; particles re-sorted."""
-        if 2.0 * R >= self.box_array.min():
-            raise NeighbourRadiusError(R, self.box_array.min())
+        box_min = nb.periodic_length(self.box_array, self.dimension)
+        if 2.0 * R >= box_min:
+            raise NeighbourRadiusError(R, box_min)
         t0 = time.perf_counter()
-        ncell, reach = nb.cell_layout(self.box_array, R, split=CELL_SPLIT)
+        ncell, reach = nb.cell_layout(self.box_array, R, split=CELL_SPLIT,
+                                      dimension=self.dimension)
         key = tuple(int(c) for c in ncell)
         if key != self._rank_key:
             self._rank = cuda.to_device(nb.morton_cell_rank(ncell).astype(np.int32))

@@ -65,12 +65,13 @@ class Layout:
     """The decomposition of one list build: the cell grid of the global search radius
     ``hmax`` and the Morton-bucket ranges of the ranks."""
 
-    def __init__(self, comm, box, hmax, x):
+    def __init__(self, comm, box, hmax, x, dimension=3):
         """Cut the Morton buckets of the grid into equal-count ranges (collective)."""
-        if 2.0 * hmax >= box.min():
-            raise NeighbourRadiusError(hmax, box.min())
-        self.box, self.hmax = box, hmax
-        self.ncell, self.reach = nb.cell_layout(box, hmax)
+        box_min = nb.periodic_length(box, dimension)
+        if 2.0 * hmax >= box_min:
+            raise NeighbourRadiusError(hmax, box_min)
+        self.box, self.hmax, self.dimension = box, hmax, dimension
+        self.ncell, self.reach = nb.cell_layout(box, hmax, dimension=dimension)
         total = int(np.prod(self.ncell))
         self.shift = max(0, int(total - 1).bit_length() - BUCKET_BITS)
         self.rank_of_cell = nb.morton_cell_rank(self.ncell)
@@ -112,7 +113,8 @@ def migrate(comm, layout, arrays):
         moved[k], _ = comm.exchange(a[order], counts)
         # bytes that leave this rank (the rows it keeps are copied locally)
         sent += a.nbytes // max(len(a), 1) * int(len(a) - counts[comm.rank])
-    perm, _ = nb.morton_order(moved["x"], moved["ids"], layout.box, layout.hmax)
+    perm, _ = nb.morton_order(moved["x"], moved["ids"], layout.box, layout.hmax,
+                              layout.dimension)
     return {k: np.ascontiguousarray(a[perm]) for k, a in moved.items()}, sent
 
 
@@ -165,7 +167,8 @@ class HaloExchange:
     def _decompose(self, R, x, ids, arrays):
         """Layout for the global max of R, migration of ``arrays`` (and R), ghost sends and
         the ghosts' positions, ids and radii.  Returns (layout, moved, gx, gids, gR)."""
-        layout = Layout(self.comm, self.box_array, self.comm.max(float(R.max(initial=0.0))), x)
+        layout = Layout(self.comm, self.box_array, self.comm.max(float(R.max(initial=0.0))), x,
+                        self.dimension)
         arrays = dict(arrays, x=x, ids=ids, R=np.asarray(R))
         moved, sent = migrate(self.comm, layout, arrays)
         self.build_bytes += sent

@@ -1,10 +1,18 @@
 """Initial conditions.  Each case returns a :class:`~sphles.state.ParticleState` (float64).
 
 - ``taylor_green``: the 3-D Taylor-Green vortex of the paper (section 4; docs/method.md section 7).
-- ``taylor_green_2d``: the 2-D Taylor-Green vortex, an exact Navier-Stokes solution, on a
-  thin periodic third dimension.
-- ``sound_wave``: a small-amplitude plane sound wave travelling in +x (thin y, z).
-- ``uniform``: uniform density, at rest (plus ``velocity_offset``).
+- ``taylor_green_2d``: the 2-D Taylor-Green vortex, an exact Navier-Stokes solution: planar
+  (case.dimension = 2, the default) or on a thin periodic third dimension (3).
+- ``double_shear_layer``: the doubly periodic shear layer of Bell, Colella & Glaz (1989) and
+  Minion & Brown (1997), planar.
+- ``sound_wave``: a small-amplitude plane sound wave travelling in +x (thin y, z; planar:
+  thin y).
+- ``uniform``: uniform density, at rest (plus ``velocity_offset``), in 3-D or 2-D.
+
+A planar case (case.dimension = 2) has positions (x, y, 0) and velocities (u, v, 0) in
+the same three columns as a 3-D one (every pass function is the same), the box (L_x, L_y,
+1) (unit depth: masses rho dA) and the planar kernel id (kernels.kernel_id), which makes
+the passes 2-D.
 
 Every case can build a share of its particles alone (``rows = (a, b)``: the particles with
 lattice ids a..b-1, jitter included, identical to those rows of the whole state), so that
@@ -110,6 +118,13 @@ def _tgv_density(cfg, dp, dp_max):
     return rho
 
 
+def planar_lattice(counts, spacing, rng=None, jitter=0.0, rows=None):
+    """:func:`lattice` in 2-D (``counts``, ``spacing``: two entries) with a third column of
+    zeros: the positions (x, y, 0) of a planar run."""
+    x, ids = lattice(counts, spacing, rng, jitter, rows)
+    return np.ascontiguousarray(np.column_stack([x, np.zeros(len(x))])), ids
+
+
 def taylor_green_2d(cfg, rows=None):
     """2-D TGV: v = V0 (sin x cos y, -cos x sin y, 0), p = p_ref + rho V0^2/4 (cos 2x + cos 2y)
     on [0, 2 pi)^2 x [0, layers dx).  Exact solution of the Navier-Stokes equations with
@@ -119,15 +134,46 @@ def taylor_green_2d(cfg, rows=None):
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
-    x0, ids = lattice((n, n, c.layers), (dx, dx, dx), rows=rows)
+    planar = c.dimension == 2
+    if planar:
+        x0, ids = planar_lattice((n, n), (dx, dx), rows=rows)
+    else:
+        x0, ids = lattice((n, n, c.layers), (dx, dx, dx), rows=rows)
     X, Y = x0[:, 0], x0[:, 1]
     V0 = c.velocity
     v = np.stack([V0 * np.sin(X) * np.cos(Y), -V0 * np.cos(X) * np.sin(Y), np.zeros_like(X)],
                  axis=1)
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 4.0 * (np.cos(2 * X) + np.cos(2 * Y)),
                        2.0 * f.rho_ref * V0 ** 2 / 4.0)
+    if planar:
+        x = jittered(x0, ids, rng, c.jitter, (dx, dx, 0.0))
+        return _finish(x, v, rho, dx * dx, (L, L, 1.0), c.velocity_offset, ids)
     x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
     return _finish(x, v, rho, dx ** 3, (L, L, c.layers * dx), c.velocity_offset, ids)
+
+
+def double_shear_layer(cfg, rows=None):
+    """The doubly periodic shear layer (Bell, Colella & Glaz 1989, J. Comput. Phys. 85, 257;
+    Minion & Brown 1997, J. Comput. Phys. 138, 734), on [0, 2 pi)^2 (their unit box scaled
+    by 2 pi): u = V0 tanh(rho_w (y - pi/2) / (2 pi)) for y <= pi, V0 tanh(rho_w (3 pi/2 - y)
+    / (2 pi)) above, v = delta V0 sin x, rho_w = case.shear_thickness (80: the thin layer of
+    Minion & Brown, 30 the thick), delta = case.perturbation (0.05); p = p_ref, rho =
+    rho_ref.  Their t = 1 is t = 2 pi / V0 here, their Re = V0 / nu that of eta = rho_ref V0
+    2 pi / Re."""
+    c, f = cfg.case, cfg.fluid
+    n = c.n
+    L = 2.0 * math.pi
+    dx = L / n
+    rng = np.random.default_rng(c.seed)
+    x0, ids = planar_lattice((n, n), (dx, dx), rows=rows)
+    X, Y = x0[:, 0], x0[:, 1]
+    V0, k = c.velocity, c.shear_thickness / L
+    u = np.where(Y <= math.pi, np.tanh(k * (Y - 0.5 * math.pi)),
+                 np.tanh(k * (1.5 * math.pi - Y)))
+    v = np.stack([V0 * u, c.perturbation * V0 * np.sin(X), np.zeros_like(X)], axis=1)
+    rho = np.full(len(X), f.rho_ref)
+    x = jittered(x0, ids, rng, c.jitter, (dx, dx, 0.0))
+    return _finish(x, v, rho, dx * dx, (L, L, 1.0), c.velocity_offset, ids)
 
 
 def sound_wave(cfg, rows=None):
@@ -137,38 +183,53 @@ def sound_wave(cfg, rows=None):
     n = c.n
     dx = 1.0 / n
     rng = np.random.default_rng(c.seed)
-    x0, ids = lattice((n, c.layers, c.layers), (dx, dx, dx), rows=rows)
+    planar = c.dimension == 2
+    if planar:
+        x0, ids = planar_lattice((n, c.layers), (dx, dx), rows=rows)
+    else:
+        x0, ids = lattice((n, c.layers, c.layers), (dx, dx, dx), rows=rows)
     s = np.sin(2.0 * math.pi * x0[:, 0])
     A = c.amplitude
     rho = f.rho_ref * (1.0 + A * s)
     v = np.zeros_like(x0)
     v[:, 0] = f.c_s * A * s
+    if planar:
+        x = jittered(x0, ids, rng, c.jitter, (dx, dx, 0.0))
+        return _finish(x, v, rho, dx * dx, (1.0, c.layers * dx, 1.0), c.velocity_offset, ids)
     x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
     return _finish(x, v, rho, dx ** 3, (1.0, c.layers * dx, c.layers * dx), c.velocity_offset,
                    ids)
 
 
 def uniform(cfg, rows=None):
-    """Uniform density rho_ref at rest on [0, 2 pi)^3 (plus velocity_offset)."""
+    """Uniform density rho_ref at rest on [0, 2 pi)^3, or [0, 2 pi)^2 in 2-D (plus
+    velocity_offset)."""
     c, f = cfg.case, cfg.fluid
     n = c.n
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
+    if c.dimension == 2:
+        x, ids = planar_lattice((n, n), (dx, dx), rng, c.jitter, rows=rows)
+        return _finish(x, np.zeros_like(x), np.full(x.shape[0], f.rho_ref), dx * dx,
+                       (L, L, 1.0), c.velocity_offset, ids)
     x, ids = lattice((n, n, n), (dx, dx, dx), rng, c.jitter, rows=rows)
     return _finish(x, np.zeros_like(x), np.full(x.shape[0], f.rho_ref), dx ** 3, (L, L, L),
                    c.velocity_offset, ids)
 
 
 CASES = {"taylor_green": taylor_green, "taylor_green_2d": taylor_green_2d,
-         "sound_wave": sound_wave, "uniform": uniform}
+         "double_shear_layer": double_shear_layer, "sound_wave": sound_wave,
+         "uniform": uniform}
 
 
 def particle_count(cfg):
     """Number of particles of the lattice case ``cfg.case.name``."""
     c = cfg.case
-    return {"taylor_green": c.n ** 3, "taylor_green_2d": c.n * c.n * c.layers,
-            "sound_wave": c.n * c.layers * c.layers, "uniform": c.n ** 3}[c.name]
+    thin = 1 if c.dimension == 2 else c.layers        # the planar cases have one layer
+    return {"taylor_green": c.n ** 3, "taylor_green_2d": c.n * c.n * thin,
+            "double_shear_layer": c.n * c.n, "sound_wave": c.n * c.layers * thin,
+            "uniform": c.n ** (c.dimension)}[c.name]
 
 
 def make_initial_state(cfg, rows=None):

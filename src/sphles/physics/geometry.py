@@ -4,11 +4,14 @@ E_i^-1 (WCMFM's MLS gradients and faces, docs/method.md section 2; delta+-SPH's
 renormalisation L_i, section 6d).  WCMFM's H solve and effective faces are in
 :mod:`sphles.schemes.wcmfm.geometry`.
 
-Symmetric 3x3 matrices are 6-tuples (xx, xy, xz, yy, yz, zz).
+Symmetric 3x3 matrices are 6-tuples (xx, xy, xz, yy, yz, zz).  In a planar (2-D) run the z
+row and column of E are zero: :func:`mls_inverse_for` inverts its 2x2 block
+(:func:`mls_inverse_planar`) and leaves B's z row and column zero.
 """
 import math
 
 from ..jit import physics
+from ..kernels import PLANAR
 
 #: Largest condition number accepted for E before it is regularised (docs/method.md section 2).
 KAPPA_MAX = 1.0e4
@@ -78,6 +81,48 @@ def mls_inverse(E):
             break
         eps *= 1.2
     return B, max(1.0, kappa)
+
+
+@physics
+def mls_inverse_planar(E):
+    """B = E^-1 of the 2x2 block (xx, xy, yy) of E with the safeguard of :func:`mls_inverse`
+    in two dimensions: kappa = max(1, ||E||_F ||E^-1||_F / 2), eps = 1.05 tr(E) / (2 1e4);
+    the z row and column of B are zero."""
+    a = E[0]
+    b = E[1]
+    d = E[3]
+    eps = 0.0
+    kappa = math.inf
+    B0 = math.nan
+    B1 = math.nan
+    B3 = math.nan
+    for it in range(201):
+        ar = a + eps
+        dr = d + eps
+        det = ar * dr - b * b
+        inv = 1.0 / det
+        B0 = dr * inv
+        B1 = -b * inv
+        B3 = ar * inv
+        kappa = (math.sqrt(ar * ar + dr * dr + 2.0 * b * b)
+                 * math.sqrt(B0 * B0 + B3 * B3 + 2.0 * B1 * B1) / 2.0)
+        if math.isfinite(kappa) and (kappa < KAPPA_MAX or (it == 0 and kappa <= KAPPA_MAX)):
+            break
+        if it == 0:
+            eps = 1.05 * (a + d) / (2.0 * KAPPA_MAX)
+            if not (eps > 0.0):
+                eps = 1.0e-300 + abs(a + d) + math.sqrt(a * a + d * d + 2.0 * b * b)
+        else:
+            eps *= 1.2
+    return (B0, B1, 0.0, B3, 0.0, 0.0), max(1.0, kappa)
+
+
+@physics
+def mls_inverse_for(kid, E):
+    """:func:`mls_inverse` of the dimension of kernel id ``kid`` (kernels.kernel_dimension)."""
+    if kid >= PLANAR:
+        return mls_inverse_planar(E)
+    return mls_inverse(E)
 
 
 @physics

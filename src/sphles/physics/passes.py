@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..jit import physics
+from ..kernels import PLANAR
 from .eos import barotropic_internal_energy
 from .geometry import minimum_image
 
@@ -72,6 +73,14 @@ def filter_width(H, f):
 
 # -- time step (docs/method.md section 6) --------------------------------------------------
 @physics
+def particle_spacing(vol, kid):
+    """dx_i = V_i^(1/d), d the dimension of kernel id ``kid`` (V_i an area in 2-D)."""
+    if kid >= PLANAR:
+        return math.sqrt(vol)
+    return vol ** (1.0 / 3.0)
+
+
+@physics
 def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
     """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =
     c_i + c_j (2 c_s for the linear EOS; docs/method.md section 6); rinv = 1/r."""
@@ -81,15 +90,16 @@ def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
 
 
 @physics
-def particle_timestep(vol, vsig, rho, eta_sfs, H, courant, eta, diffusion):
+def particle_timestep(vol, vsig, rho, eta_sfs, H, courant, eta, diffusion, kid):
     """dt_i = C dx_i / (v_sig,i / 2), limited by 0.25 dx_i^2 rho_i / (eta + eta_SFS,i);
-    dx_i = V_i^(1/3).  The run's step is the minimum over the particles.
+    dx_i = V_i^(1/d) (d the dimension of kernel id ``kid``).  The run's step is the minimum
+    over the particles.
 
     ``diffusion`` = Lambda delta > 0 (the Eulerian frame with density diffusion,
     docs/method.md section 6c): the Courant number becomes 1 / (1/C + Lambda delta h_i/dx_i),
     h_i = H_i/2 (v_sig/2 standing for c), the limit that keeps the kick-kick on m, whose
     predictor takes the last rates, as far inside its stability bound as C alone."""
-    dx = vol ** (1.0 / 3.0)
+    dx = particle_spacing(vol, kid)
     if diffusion > 0.0:
         dt = (dx / (0.5 * vsig)) / (1.0 / courant + diffusion * (0.5 * H) / dx)
     else:

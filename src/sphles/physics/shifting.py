@@ -7,7 +7,7 @@ mass over the moving faces are in :mod:`sphles.schemes.wcmfm.mitigation`.
 import math
 
 from ..jit import physics
-from ..kernels import kernel_w_inv
+from ..kernels import PLANAR, kernel_w_inv
 
 #: anti-clustering constants of delta+-SPH (Sun et al. 2017)
 DELTA_PLUS_R = 0.2
@@ -16,8 +16,11 @@ DELTA_PLUS_N = 4
 
 @physics
 def shift_reference_weight_inv(kid, vol, hinv):
-    """1 / W(dx_i, H_i), dx_i = V_i^(1/3) (the particle spacing of delta+-SPH)."""
-    w = kernel_w_inv(kid, vol ** (1.0 / 3.0), hinv)
+    """1 / W(dx_i, H_i), dx_i = V_i^(1/d) (the particle spacing of delta+-SPH)."""
+    if kid >= PLANAR:
+        w = kernel_w_inv(kid, math.sqrt(vol), hinv)
+    else:
+        w = kernel_w_inv(kid, vol ** (1.0 / 3.0), hinv)
     if w > 0.0:
         return 1.0 / w
     return 0.0

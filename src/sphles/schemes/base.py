@@ -144,7 +144,10 @@ def _switch(value):
     return float(value) if isinstance(value, float) else int(value)
 
 
-def lattice_smoothing_length(box, n, n_ngb):
-    """Initial guess for H: N_ngb particles of volume V_box/N in the sphere of radius H."""
+def lattice_smoothing_length(box, n, n_ngb, dimension=3):
+    """Initial guess for H: N_ngb particles of volume V_box/N in the sphere of radius H (in
+    2-D: of area V_box/N in the circle; a planar box's third length is 1)."""
     vol = float(np.prod(box)) / n
+    if dimension == 2:
+        return math.sqrt(n_ngb * vol / math.pi)
     return (3.0 * n_ngb * vol / (4.0 * math.pi)) ** (1.0 / 3.0)

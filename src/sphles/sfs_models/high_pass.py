@@ -132,4 +132,6 @@ MODEL = model_spec(
     "variational-multiscale form (Hughes, Mazzei & Jansen 2000; Vreman 2003; Stolz, "
     "Schlatter & Kleiser 2005); docs/method.md section 5b",
     fields=(SMALL_SCALE_VELOCITY, MODEL_VISCOSITY), passes=PASSES,
-    viscosity=("small_scales",), forces=("small_scale_force",))
+    viscosity=("small_scales",), forces=("small_scale_force",),
+    planar_note="sigma of the small-scale gradient vanishes identically for two-dimensional "
+    "flows (sigma_3 = 0), so it would do nothing")

@@ -38,13 +38,14 @@ import math
 from ...jit import physics
 from ...kernels import kernel_w_f_inv
 from ...physics.eos import barotropic_pressure, sound_speed
-from ...physics.geometry import mls_apply, mls_inverse
+from ...physics.geometry import mls_apply, mls_inverse_for
 from ...physics.passes import row9, signal_velocity
 from ...physics.shifting import (DELTA_PLUS_N, DELTA_PLUS_R, shift_reference_weight_inv,
                                  shift_velocity)
 
-#: K of the Monaghan-Cleary viscous term in three dimensions, 2 (d + 2)
+#: K of the Monaghan-Cleary viscous term, 2 (d + 2): in three dimensions and in two
 VISCOUS_K_3D = 10.0
+VISCOUS_K_2D = 8.0
 #: ``scheme.viscous_operator`` of delta+-SPH: the Monaghan-Cleary pair term (the
 #: literature's) or the symmetric divergence of the renormalised-gradient stress
 VISCOUS_MONAGHAN_CLEARY, VISCOUS_STRESS, VISCOUS_STRESS_RESIDUAL = 0, 1, 2
@@ -128,7 +129,7 @@ def renormalisation_finish(acc, ins, outs, i, prm):
     x, H, h_inv, vol, rho, v = ins
     grho, J, kappa, du, closure, Lout = outs
     M, sr, su, sv, sw, g, s, a, wref = acc
-    L, kap = mls_inverse(M)
+    L, kap = mls_inverse_for(prm.kid, M)
     if prm.stress_divergence == OPERATOR_RENORMALISED:
         for c in range(6):
             Lout[i, c] = L[c]

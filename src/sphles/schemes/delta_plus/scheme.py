@@ -18,7 +18,7 @@ from ...physics.passes import advance_update, copy_update
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
                     PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
                     lattice_smoothing_length)
-from .passes import (OPERATORS, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
+from .passes import (OPERATORS, VISCOUS_K_2D, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
                      rates_init, rates_pair, renormalisation_finish, renormalisation_init,
                      renormalisation_pair, volumes_update)
 
@@ -118,10 +118,11 @@ def make_params(cfg, sfs_model) -> DeltaPlusParams:
     op = VISCOUS_OPERATORS["monaghan_cleary" if sc.viscous_operator == "auto"
                            else sc.viscous_operator]
     return DeltaPlusParams(
-        kid=kernel_id(sc.kernel), rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref),
+        kid=kernel_id(sc.kernel, cfg.case.dimension), rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref),
         c_s=float(fl.c_s), gamma=float(fl.gamma), eta=float(fl.eta), courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
-        delta=float(delta), viscous_k=0.0 if op == VISCOUS_STRESS else VISCOUS_K_3D,
+        delta=float(delta), viscous_k=0.0 if op == VISCOUS_STRESS else (
+            VISCOUS_K_2D if cfg.case.dimension == 2 else VISCOUS_K_3D),
         shift_coefficient=float(a * u_ref) if shifting else 0.0,
         shift_max=float(u_ref) if shifting else 0.0,
         p_offset=0.0 if sc.flux_pressure == "absolute" else float(fl.p_ref),
@@ -136,7 +137,7 @@ def initial_fields(cfg, state, n_total, box):
     """rho_i = m_i / (V_box / N) (the particle's lattice volume: exact for the lattice
     starts, where m_i = rho(x_i) dx^3) and the fixed H of N_ngb neighbours on the lattice."""
     cell = float(np.prod(box)) / n_total
-    H = lattice_smoothing_length(box, n_total, float(cfg.scheme.n_ngb))
+    H = lattice_smoothing_length(box, n_total, float(cfg.scheme.n_ngb), cfg.case.dimension)
     return {"rho": np.asarray(state.m) / cell, "H": np.full(len(state.m), H)}
 
 

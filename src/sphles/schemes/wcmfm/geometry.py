@@ -10,30 +10,37 @@ import math
 
 from ...jit import physics
 from ...kernels import kernel_w_dw_inv
+from ...kernels import PLANAR
 from ...physics.geometry import FOUR_PI_3, sym3_apply
 
 
 @physics
-def effective_neighbour_number(H, n):
-    """N_eff = (4 pi / 3) H^3 n: the neighbour number the H solve drives to N_ngb."""
+def effective_neighbour_number(H, n, kid):
+    """N_eff = (4 pi / 3) H^3 n (pi H^2 n in 2-D, kernel id ``kid``): the neighbour number the
+    H solve drives to N_ngb."""
+    if kid >= PLANAR:
+        return math.pi * H * H * n
     return FOUR_PI_3 * H * H * H * n
 
 
 @physics
-def smoothing_length_update(H, n, dn_dH, n_ngb, lo, hi):
-    """One safeguarded Newton step for (4 pi/3) H^3 n(H) = N_ngb.
+def smoothing_length_update(H, n, dn_dH, n_ngb, lo, hi, kid):
+    """One safeguarded Newton step for (4 pi/3) H^3 n(H) = N_ngb (pi H^2 n(H) in 2-D).
 
     Returns (H_new, lo, hi): the bracket [lo, hi] is tightened by the sign of the residual;
     the Newton step (in H, limited to a factor of 1.5 either way) is replaced by bisection
     (geometric mean) when it leaves the bracket.  ``hi <= 0`` means "no upper bound yet".
     """
-    neff = FOUR_PI_3 * H * H * H * n
+    neff = effective_neighbour_number(H, n, kid)
     err = neff - n_ngb
     if err < 0.0:
         lo = H
     else:
         hi = H
-    dneff = FOUR_PI_3 * H * H * (3.0 * n + H * dn_dH)
+    if kid >= PLANAR:
+        dneff = math.pi * H * (2.0 * n + H * dn_dH)
+    else:
+        dneff = FOUR_PI_3 * H * H * (3.0 * n + H * dn_dH)
     if dneff > 0.0 and math.isfinite(dneff):
         Hn = H - err / dneff
     else:
@@ -98,9 +105,10 @@ FCE_LEAKY_FACE = 1.0
 
 
 @physics
-def face_closure_error(B, sx, E):
+def face_closure_error(B, sx, E, kid):
     """Dimensionless face closure error of particle i (docs/method.md section 2):
-    FCE = sum_k |(B_i s_i)_k| / (D^2 tr E_i), s_i = sum_j W(r_ij, H_i) x_ij.  2 V_i B_i s_i is
+    FCE = sum_k |(B_i s_i)_k| / (D^2 tr E_i), s_i = sum_j W(r_ij, H_i) x_ij, D the dimension
+    of kernel id ``kid``.  2 V_i B_i s_i is
     the sum of i's one-sided face areas; FCE compares its mean component with the 2 D faces
     of a cell of size dx^2 = V_i tr E_i.  Zero on a regular lattice."""
     tr = E[0] + E[3] + E[5]
@@ -109,6 +117,8 @@ def face_closure_error(B, sx, E):
     qx = B[0] * sx[0] + B[1] * sx[1] + B[2] * sx[2]
     qy = B[1] * sx[0] + B[3] * sx[1] + B[4] * sx[2]
     qz = B[2] * sx[0] + B[4] * sx[1] + B[5] * sx[2]
+    if kid >= PLANAR:
+        return (abs(qx) + abs(qy) + abs(qz)) / (4.0 * tr)
     return (abs(qx) + abs(qy) + abs(qz)) / (9.0 * tr)
 
 

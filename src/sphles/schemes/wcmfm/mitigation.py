@@ -35,7 +35,7 @@ order, as the force pass does: mass and momentum are conserved to round-off.
 import math
 
 from ...jit import physics
-from ...kernels import kernel_w_dw, kernel_w_dw_inv
+from ...kernels import PLANAR, kernel_w_dw, kernel_w_dw_inv
 from ...physics.shifting import DELTA_PLUS_R
 from .geometry import pair_face_area
 
@@ -62,13 +62,14 @@ def diffusion_eigenvalue(kid, H):
     lattice's shortest waves k of 2 sum_j V_j G_ij (1 - cos k.x_ij), G = -W'(r)/r, for the
     kernel support H in lattice spacings (the SPH form of the MFM exchange,
     A_ij -> 2 V_i V_j grad W).  3.70 for Wendland C4 with the H of N_ngb = 128 (the
-    checkerboard wave)."""
+    checkerboard wave).  A planar kernel id sums over the square lattice."""
     reach = int(math.ceil(H))
+    layers = range(-reach, reach + 1) if kid < PLANAR else (0,)
     waves = ((math.pi, math.pi, math.pi), (math.pi, 0.0, 0.0), (math.pi, math.pi, 0.0))
     sums = [0.0] * len(waves)
     for i in range(-reach, reach + 1):
         for j in range(-reach, reach + 1):
-            for k in range(-reach, reach + 1):
+            for k in layers:
                 r = math.sqrt(i * i + j * j + k * k)
                 if r == 0.0 or r >= H:
                     continue

@@ -10,7 +10,7 @@ from ...engine import CONVERGED, ITERATE
 from ...jit import physics
 from ...kernels import kernel_w_dh, kernel_w_dh_inv, kernel_w_inv
 from ...physics.eos import barotropic_pressure, sound_speed
-from ...physics.geometry import mls_apply, mls_inverse
+from ...physics.geometry import mls_apply, mls_inverse_for
 from ...physics.passes import (conservative_kick, row3, row6, row9, signal_velocity,
                                store_row1_row3)
 from ...physics.shifting import shift_reference_weight_inv, shift_velocity
@@ -46,7 +46,7 @@ def number_density_add(acc, kid, r2, h, hinv):
 
 
 @physics
-def h_solve_step(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
+def h_solve_step(acc, h, lo, hi, h_cap, n_ngb, tol, factor, kid):
     """One iteration of the H solve (4 pi/3) H^3 n = factor N_ngb: (H_next, lo, hi, status);
     factor is the particle's ngb_factor (the tolerance scales with it).
 
@@ -57,10 +57,10 @@ def h_solve_step(acc, h, lo, hi, h_cap, n_ngb, tol, factor):
     """
     nd, dn = acc
     n_ngb = n_ngb * factor
-    err = effective_neighbour_number(h, nd) - n_ngb
+    err = effective_neighbour_number(h, nd, kid) - n_ngb
     if abs(err) <= tol * factor:
         return h, lo, hi, H_CONVERGED
-    hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi)
+    hn, lo, hi = smoothing_length_update(h, nd, dn, n_ngb, lo, hi, kid)
     if hn > h_cap:
         if h >= h_cap:
             return h, lo, hi, H_CAPPED
@@ -92,7 +92,7 @@ def density_pair(acc, ins, i, j, dx, dy, dz, r2, s, prm, kid):
 def density_step(acc, ins, i, s, cap, prm):
     x, H, ngb_factor = ins
     h, lo, hi, status = h_solve_step(acc, s[0], s[1], s[2], cap, prm.n_ngb, prm.h_tol,
-                                     ngb_factor[i])
+                                     ngb_factor[i], prm.kid)
     return (h, lo, hi, 1.0 / h), status
 
 
@@ -168,13 +168,13 @@ def limited(g, d_plus, d_minus, h, alpha, s):
 
 
 @physics
-def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s, gamma):
+def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s, gamma, kid):
     """(B_i, kappa_i, grad rho_i, grad p_i, J_i, FCE_i, neighbour factor): B = E^-1 with its
     condition number, the limited gradients (grad p = c(rho_i)^2 grad rho, limited with s_p;
     both kept positivity-preserving over the stencil), the face closure error and the
     factor on N_ngb for the next H solve (docs/method.md sections 1-3)."""
     E, sr, su, sv, sw, ex, sx, d2 = acc
-    Bm, kappa = mls_inverse(E)
+    Bm, kappa = mls_inverse_for(kid, E)
     alpha = limiter_alpha(kappa, alpha_factor)
     g = mls_apply(Bm, sr)
     gn = norm3(g[0], g[1], g[2])
@@ -195,7 +195,7 @@ def gradient_finish(acc, hi, rho_i, alpha_factor, s_v, s_p, rho_ref, p_ref, c_s,
     gv = limited(mls_apply(Bm, sv), ex[4], ex[5], hi, alpha, s_v)
     gw = limited(mls_apply(Bm, sw), ex[6], ex[7], hi, alpha, s_v)
     J = (gu[0], gu[1], gu[2], gv[0], gv[1], gv[2], gw[0], gw[1], gw[2])
-    fce = face_closure_error(Bm, sx, E)
+    fce = face_closure_error(Bm, sx, E, kid)
     return Bm, kappa, grho, gp, J, fce, neighbour_factor(kappa, fce)
 
 
@@ -336,7 +336,7 @@ def gradients_finish(acc, ins, outs, i, prm):
     B, kappa, grho, gp, J, fce, ngb_factor = outs
     a, hi, hinv, fi = acc
     store_gradients(i, gradient_finish(a, hi, rho[i], prm.alpha_factor, prm.s_v, prm.s_p,
-                                       prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma),
+                                       prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma, prm.kid),
                     B, kappa, grho, gp, J, fce, ngb_factor)
 
 

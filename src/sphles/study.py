@@ -193,9 +193,16 @@ def series_time(run_dir):
 
 
 def run_cost(cfg):
-    """Relative cost of a run: N x N_ngb x number of steps (dt ~ H ~ 1/n) ~ n^4 N_ngb t."""
+    """Relative cost of a run: N x N_ngb x number of steps (dt ~ H ~ 1/n) ~ n^(d+1) N_ngb t
+    (d the dimension; particle_count's N for the thin cases)."""
+    from .cases import particle_count
     n = cfg.case.n
-    return float(n) ** 4 * cfg.scheme.n_ngb / 128.0 * cfg.run.t_end / 20.0 / 24.0 ** 4
+    try:
+        N = float(particle_count(cfg))
+    except KeyError:                      # a snapshot start: its n stands for the lattice's
+        N = float(n) ** cfg.case.dimension
+    return (N * n * cfg.scheme.n_ngb / 128.0 * cfg.run.t_end / 20.0
+            / 24.0 ** 4)
 
 
 def machine_info():

@@ -1,6 +1,6 @@
 """The native 2-D mode (case.dimension = 2): the kernels' planar normalisations, the planar
 MLS inverse, a lattice at rest, conservation and the Taylor-Green vortex's decay, and the
-configuration's choices and refusals (docs/method.md section 8)."""
+configuration's choices and refusals (docs/method.md section 7b)."""
 import math
 
 import numpy as np

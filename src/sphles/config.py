@@ -79,7 +79,7 @@ SCHEMA: dict[str, dict[str, Option]] = {
                     hi=16384),
         "dimension": Option(int, 0, "spatial dimension of the run: 3, or 2 (a planar run: "
                             "two coordinates, the kernels' 2-D normalisations, the 2-D "
-                            "neighbour number; docs/method.md section 8); 0 = the case's own "
+                            "neighbour number; docs/method.md section 7b); 0 = the case's own "
                             "(2 for taylor_green_2d and double_shear_layer, 3 otherwise); 3 "
                             "with a 2-D case runs it as a thin periodic 3-D box of "
                             "case.layers layers", choices=(0, 2, 3)),

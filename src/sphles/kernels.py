@@ -1,7 +1,7 @@
 """Smoothing kernels W(r, H) with compact support radius H (W = 0 for r >= H), in 3-D and 2-D.
 
 Every kernel is written as W = sigma_d / H^d w(q), q = r / H, normalised so that its integral
-over R^d is 1 (d = 3, or 2 for a planar run, docs/method.md section 8).  dW/dr = sigma_d /
+over R^d is 1 (d = 3, or 2 for a planar run, docs/method.md section 7b).  dW/dr = sigma_d /
 H^(d+1) w'(q).  The kernel diameter of the paper is D_K = 2 H.
 
 References: cubic and quintic B-splines (Monaghan & Lattanzio 1985; Morris 1996), Wendland

@@ -18,6 +18,11 @@ study file tags with the figure's name (``figures = [...]`` in ``[[run]]``):
 
 plus the tables of e_v and eps_t at t = 5, 9, 14 against the DNS, the density deviation
 of the fig. 8 runs, the runs with their wall times, and the machine.
+
+Planar (2-D) runs (case.dimension = 2) are drawn and tabled like the others, their spectra
+the 2-D ones of ``sphles analyze``, but never against the DNS (the 3-D Taylor-Green
+vortex): no DNS curve in a figure of planar runs only, no DNS difference in their table
+rows, and a note on the page saying so.
 """
 from __future__ import annotations
 
@@ -36,7 +41,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .analysis_plots import plot_run_slices, plot_spectra, spectrum_curve  # noqa: E402
-from .diagnostics.analyze import read_analysis  # noqa: E402
+from .diagnostics.analyze import config_dimension, read_analysis  # noqa: E402
 from .diagnostics.bands import BANDS, run_bands, sfs_pairs, withdrawn_cells  # noqa: E402
 from .io.series import read_series  # noqa: E402
 from .plots import smooth_dissipation  # noqa: E402
@@ -97,6 +102,11 @@ class ReportRun:
     @property
     def method(self):
         return self.get("scheme", "method", "wcmfm")
+
+    @property
+    def dimension(self):
+        """2 for a planar run, else 3 (``diagnostics.analyze.config_dimension``)."""
+        return config_dimension(self.config)
 
     @property
     def sfs(self):
@@ -211,7 +221,7 @@ def plot_energy_panels(runs, path, title, labels, eps=True, dns=True):
                             constrained_layout=True)
     a1 = axs[0][0]
     a2 = axs[0][1] if eps else None
-    if dns:
+    if dns and any(r.dimension == 3 for r, _, _ in runs_l):    # the DNS is 3-D
         d = dns_series(DNS_RE)
         a1.plot(d["t"], d["e_v"], "k-", lw=1.2, label=f"DNS Re = {DNS_RE}")
         if eps:
@@ -247,7 +257,8 @@ def plot_ev_groups(groups, path, titles):
                             constrained_layout=True)
     d = dns_series(DNS_RE)
     for ax, g, title in zip(axs[0], groups, titles):
-        ax.plot(d["t"], d["e_v"], "k-", lw=1.2, label=f"DNS Re = {DNS_RE}")
+        if any(r.dimension == 3 for r, _ in g):
+            ax.plot(d["t"], d["e_v"], "k-", lw=1.2, label=f"DNS Re = {DNS_RE}")
         for k, (r, lab) in enumerate(g):
             if r.series is None:
                 continue
@@ -281,7 +292,8 @@ def _fmt(x, spec=".4f"):
 
 
 def energy_table(runs):
-    """Rows of e_v and eps_t at TABLE_TIMES with the relative difference to the DNS."""
+    """Rows of e_v and eps_t at TABLE_TIMES with the relative difference to the DNS (none
+    for a planar run; no DNS row when every run is planar)."""
     d = dns_series(DNS_RE)
     dns_e = [float(np.interp(t, d["t"], d["e_v"])) for t in TABLE_TIMES]
     dns_eps = [float(np.interp(t, d["t"], d["eps_t"])) for t in TABLE_TIMES]
@@ -289,19 +301,22 @@ def energy_table(runs):
                                                              for t in TABLE_TIMES]
     rows = [[f"DNS Re = {DNS_RE}"] + [_fmt(x) for x in dns_e] + [_fmt(x, ".5f")
                                                                   for x in dns_eps]]
+    if runs and all(r.dimension == 2 for r in runs):
+        rows = []
     for r in runs:
         if r.series is None:
             continue
         eps = r.eps_t
         cells = [r.label]
+        cmp = r.dimension == 3
         for t, ref in zip(TABLE_TIMES, dns_e):
             v = _value_at(r.series, "e_v", t)
-            cells.append(_fmt(v) + ("" if not math.isfinite(v) else
+            cells.append(_fmt(v) + ("" if not (cmp and math.isfinite(v)) else
                                     f" ({(v / ref - 1) * 100:+.0f} %)"))
         for t, ref in zip(TABLE_TIMES, dns_eps):
             ok = r.series["t"][-1] + 1e-9 >= t
             v = float(np.interp(t, r.series["t"], eps)) if ok else math.nan
-            cells.append(_fmt(v, ".5f") + ("" if not math.isfinite(v) else
+            cells.append(_fmt(v, ".5f") + ("" if not (cmp and math.isfinite(v)) else
                                            f" ({(v / ref - 1) * 100:+.0f} %)"))
         rows.append(cells)
     return head, rows
@@ -369,8 +384,9 @@ def runs_table(runs):
         scheme = (f"{r.get('scheme', 'frame', 'lagrangian')} / "
                   f"{r.get('scheme', 'riemann', 'hllc')} / "
                   f"{r.get('scheme', 'slope_limiter_tolerance', 1)}")
-        rate = steps * n ** 3 / wall if wall > 0 and steps else math.nan
-        rows.append([r.name, r.label, f"{n}³", sfs, scheme,
+        d = r.dimension
+        rate = steps * n ** d / wall if wall > 0 and steps else math.nan
+        rows.append([r.name, r.label, f"{n}²" if d == 2 else f"{n}³", sfs, scheme,
                      f"{float(r.get('scheme', 'n_ngb', 0)):g}", r.status, str(steps),
                      _hms(wall), _hms(float(r.record.get("wall_analyze", 0.0))),
                      "–" if not math.isfinite(rate) else f"{rate / 1e6:.3f} M"])
@@ -471,6 +487,14 @@ def write_report(study_dir, outdir=None):
            "&minus;de<sub>v</sub>/dt over a 0.2 s window. Dashed lines: runs with an SFS "
            "model.")
     tagged_any = any(r.figures for r in runs)
+    planar = [r for r in runs if r.dimension == 2]
+    if planar:
+        page.p(f"Planar (2-D) runs: {html.escape(', '.join(r.name for r in planar))}. The DNS "
+               "is the 3-D Taylor-Green vortex, so these runs are not compared with it (no "
+               "DNS difference in their rows, no DNS curve in a figure of planar runs "
+               "only); their spectra are the 2-D ones (N<sub>g</sub><sup>2</sup> grid, "
+               "shells in |k|, &Sigma; E dk = e<sub>v</sub> per unit area) and their slices "
+               "the plane z = 0.", "note")
 
     # fig. 4
     t4 = _tagged(runs, "4")
@@ -579,7 +603,8 @@ def write_report(study_dir, outdir=None):
     if not tagged_any:
         page.h2("Kinetic energy and dissipation")
         page.figure(plot_energy_panels(runs, outdir / "energy.png", "all runs",
-                                       [r.label for r in runs]), "All runs against the DNS.")
+                                       [r.label for r in runs]),
+                    "All runs" + (" against the DNS." if len(planar) < len(runs) else "."))
 
     page.h2(f"e_v and eps_t at t = {', '.join(f'{t:g}' for t in TABLE_TIMES)} against the DNS")
     page.p(f"In brackets: the difference to the DNS at Re = {DNS_RE}. A dash: the run has not "

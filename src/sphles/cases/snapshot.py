@@ -1,7 +1,12 @@
 """Initial condition from an HDF5 snapshot in the GIZMO/GADGET layout (sphles' own or
 GIZMO's): PartType0/Coordinates, Velocities, Masses required; SmoothingLength (the kernel
 support radius, as GIZMO writes it) and ParticleIDs used when present; the box from
-Header/BoxLengths or BoxSize."""
+Header/BoxLengths or BoxSize.
+
+A 2-D file (GIZMO's ``BOX_SPATIAL_DIMENSION=2`` layout or a planar sphles run: two-column
+vectors, ``Header/Dimension = 2``; :mod:`sphles.io.snapshots`) starts a planar run with
+z = 0 and the box (L_x, L_y, 1); a file whose dimension differs from the run's
+case.dimension is refused."""
 import h5py
 import numpy as np
 
@@ -15,11 +20,12 @@ def snapshot_size(path):
         return int(h["PartType0/Coordinates"].shape[0])
 
 
-def state_from_snapshot(path, rows=None):
+def state_from_snapshot(path, rows=None, dimension=None):
     """(ParticleState, time) read from ``path`` (``rows = (a, b)``: those rows only, for an
     MPI rank; the uniqueness of the ids is then checked from the ids alone); SnapshotError
-    for unusable files."""
-    d = read_snapshot(path, rows)
+    for unusable files and for a file whose dimension is not ``dimension`` (the run's
+    case.dimension; None: not checked)."""
+    d = read_snapshot(path, rows, dimension)
     x = np.asarray(d["Coordinates"], dtype=np.float64)
     n = x.shape[0]
     v = np.asarray(d["Velocities"], dtype=np.float64)

@@ -17,6 +17,13 @@ two snapshots would share a tag) it writes into ``RUN_DIR/analysis/``:
   computes, the plotting module draws);
 
 and ``RUN_DIR/snapshot_NNNN.xmf`` and ``RUN_DIR/snapshots.xmf`` for ParaView (``io/xdmf.py``).
+
+A planar run (the run's case.dimension = 2, its snapshots' Header/Dimension = 2; a snapshot
+of another dimension than the run's is refused) is analysed in 2-D: the planar kernel id,
+the 2-D spectrum on an N_g^2 grid (square boxes; ``spectrum.py``), the implicit SFS with the
+2-D kernel (only xx, xy, yy non-zero), and one slice, the plane z = 0 itself (columns x,
+rows y; ``slice_axis`` and ``slice_position`` do not apply); the attribute ``dimension``
+says which.
 """
 from __future__ import annotations
 
@@ -30,8 +37,8 @@ import h5py
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.snapshots import INITIAL_STATE, read_snapshot
-from ..kernels import kernel_id
+from ..io.snapshots import INITIAL_STATE, SnapshotError, read_snapshot, snapshot_dimension
+from ..kernels import kernel_dimension, kernel_id
 from .implicit_sfs import implicit_sfs, tau_norm_and_r
 from .slices import AXES, initial_positions, plane_axes, slice_map
 from .energy import kinetic_energy
@@ -81,6 +88,12 @@ def snapshot_header(path):
         return float(a.get("Time", 0.0)), int(a.get("Step", -1))
 
 
+def file_dimension(path):
+    """The spatial dimension of a snapshot file (``io.snapshots.snapshot_dimension``)."""
+    with h5py.File(path, "r") as h:
+        return snapshot_dimension(h["Header"].attrs, h["PartType0/Coordinates"].shape)
+
+
 def time_tags(times):
     """Tags 't%.2f' (more decimals if needed) that tell distinct times apart; equal times
     share a tag."""
@@ -92,12 +105,22 @@ def time_tags(times):
     return [f"t{t!r}" for t in times]
 
 
+def config_dimension(config):
+    """The spatial dimension of a run's configuration (the parsed TOML of its config.toml):
+    case.dimension, 0 or absent resolved as config.py does (the case's own)."""
+    from ..config import CASE_DIMENSION
+    case = config.get("case", {}) if isinstance(config.get("case", {}), dict) else {}
+    return int(case.get("dimension", 0)) or CASE_DIMENSION.get(
+        case.get("name", "taylor_green"), 3)
+
+
 @dataclass
 class RunSettings:
     kernel: str
     eta: float | None
     sfs_active: bool
     cfg: object = None          # the validated Config, or None
+    dimension: int | None = None   # the run's case.dimension (None: no config)
 
 
 def _run_settings(run_dir, opts):
@@ -121,7 +144,12 @@ def _run_settings(run_dir, opts):
     eta = opts.eta if opts.eta is not None else sec("fluid").get("eta", None)
     sfs = sec("sfs")
     active = sfs.get("model", "none") != "none" and float(sfs.get("filter_width", 0.0)) > 0
-    return RunSettings(kernel, None if eta is None else float(eta), active, cfg)
+    dim = None
+    if cfg is not None:
+        dim = int(cfg.case.dimension)
+    elif sec("case"):
+        dim = config_dimension(raw)
+    return RunSettings(kernel, None if eta is None else float(eta), active, cfg, dim)
 
 
 def _lenient_config(raw):
@@ -169,7 +197,8 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
     model (``sfs_active``) or a non-zero EddyViscosity."""
     t0 = time.perf_counter()
     timings = {}
-    snap = read_snapshot(path)
+    dim = kernel_dimension(kid)
+    snap = read_snapshot(path, dimension=dim)
     t_snap, step = snapshot_header(path)
     timings["read"] = time.perf_counter() - t0
     res = SnapshotResult(Path(path), t_snap, tag)
@@ -182,16 +211,18 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
     ids = np.asarray(snap["ParticleIDs"])
 
     t1 = time.perf_counter()
-    cubic = bool(np.allclose(box, box[0], rtol=1e-12))
+    # a planar run's box is (L_x, L_y, 1): its spectrum needs L_x = L_y
+    cubic = bool(np.allclose(box[:dim], box[0], rtol=1e-12))
     if cubic:
-        sp = energy_spectrum(snap, opts.grid_size, opts.grid_method, kid)
+        sp = energy_spectrum(snap, opts.grid_size, opts.grid_method, kid, dimension=dim)
         csv = outdir / f"spectrum_{tag}.csv"
         write_spectrum_csv(csv, sp["k"], sp["E"])
         res.files.append(csv)
     else:     # thin 2-D / 1-D cases: no 3-D shell spectrum
         sp = {"k": None, "E": None, "e_v": kinetic_energy(m, v, float(np.prod(box))),
               "e_grid": np.nan, "mapping_ratio": np.nan, "ng": 0, "method": "none"}
-        res.notes.append(f"no spectrum: the box {box.tolist()} is not cubic")
+        shape = "square" if dim == 2 else "cubic"
+        res.notes.append(f"no spectrum: the box {box[:dim].tolist()} is not {shape}")
     timings["spectrum"] = time.perf_counter() - t1
 
     t1 = time.perf_counter()
@@ -204,16 +235,20 @@ def analyze_snapshot(path, tag, outdir, kid, kernel, eta, opts, x0ids=None, sfs_
              "e_grid": sp["e_grid"], "mapping_ratio": sp["mapping_ratio"],
              "grid_size": sp["ng"], "grid_method": sp["method"], "H_mean": H_mean,
              "D_K": 2.0 * H_mean, "k_kern": kernel_wavenumber(H), "kernel": kernel,
-             "eta": float(eta) if eta is not None else np.nan}
+             "eta": float(eta) if eta is not None else np.nan, "dimension": dim}
     data = {"ParticleIDs": ids, "ImplicitSFS": tau, "ImplicitSFSNorm": tn, "RIndex": R}
     if cubic:
         data["spectrum/k"], data["spectrum/E"] = sp["k"], sp["E"]
     slices = {}
     if opts.slices:
         t1 = time.perf_counter()
-        a, u, w = plane_axes(opts.slice_axis)
-        pos = 0.5 * box[a] if opts.slice_position is None else float(opts.slice_position)
-        idx, extent = slice_map(x, box, a, pos, opts.pixels)
+        if dim == 2:       # the plane of the run itself
+            a, u, w = plane_axes("z")
+            pos = 0.0
+        else:
+            a, u, w = plane_axes(opts.slice_axis)
+            pos = 0.5 * box[a] if opts.slice_position is None else float(opts.slice_position)
+        idx, extent = slice_map(x, box, a, pos, opts.pixels, dimension=dim)
         attrs["slice_axis"] = AXES[a]
         attrs["slice_position"] = pos
         slices["R"] = R[idx]
@@ -267,7 +302,10 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
         raise FileNotFoundError(f"{run_dir}: no snapshot_NNNN.h5 files")
     rs = _run_settings(run_dir, opts)
     kernel, eta, cfg = rs.kernel, rs.eta, rs.cfg
-    kid = kernel_id(kernel)
+    # the run's dimension (its config), else the files'; read_snapshot refuses a snapshot
+    # of another dimension
+    dim = rs.dimension if rs.dimension is not None else file_dimension(snaps[0])
+    kid = kernel_id(kernel, dim)
     headers = [snapshot_header(p) for p in snaps]
     tags = time_tags([t for t, _ in headers])
     sel = list(range(len(snaps)))
@@ -286,10 +324,20 @@ def analyze_run(run_dir, opts: AnalyzeOptions | None = None, stream=sys.stdout):
     outdir = run_dir / "analysis"
     outdir.mkdir(exist_ok=True)
     x0ids = _initial_state(run_dir, snaps, cfg, stream) if opts.slices else None
+    if dim == 2:
+        stream.write(f"analyze: {run_dir} is a planar (2-D) run: 2-D spectrum, implicit SFS "
+                     f"with the 2-D kernel, slices of the plane z = 0\n")
+        if opts.slices and (opts.slice_axis != "x" or opts.slice_position is not None):
+            stream.write("analyze:   --slice-axis/--slice-position ignored: a planar run's "
+                         "slice is its plane z = 0\n")
     results, groups = [], {}
     for i in todo:
-        res, attrs, data = analyze_snapshot(snaps[i], tags[i], outdir, kid, kernel, eta,
-                                            opts, x0ids, rs.sfs_active)
+        try:
+            res, attrs, data = analyze_snapshot(snaps[i], tags[i], outdir, kid, kernel, eta,
+                                                opts, x0ids, rs.sfs_active)
+        except SnapshotError as e:      # e.g. a 2-D file in a 3-D run directory
+            from ..config import ConfigError
+            raise ConfigError(str(e)) from None
         groups[snaps[i].stem] = (attrs, data)
         results.append(res)
         tm = "  ".join(f"{k} {v:.2f} s" for k, v in res.timings.items())

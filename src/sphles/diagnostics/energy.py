@@ -1,11 +1,19 @@
-"""Volume-averaged energy and dissipation (paper section 4; docs/method.md section 8)."""
+"""Volume-averaged energy and dissipation (paper section 4; docs/method.md section 8).
+
+In a planar run (case.dimension = 2) the box is (L_x, L_y, 1) and the masses are rho times
+an area, so V_box = prod(box) is the area A and every average here is per unit area:
+e_v = (1/A) sum_i m_i |v_i|^2 / 2.  The vorticity of a planar run has only its z component
+(the velocity gradient's z row and column vanish), so eps_visc = eta <|omega|^2> =
+eta <omega_z^2>, which for incompressible periodic flow equals -de_v/dt in 2-D as in 3-D
+(int |grad u|^2 = int |omega|^2 for a solenoidal periodic field in any dimension).
+"""
 import numpy as np
 
 from ..parallel import global_median
 
 
 def kinetic_energy(m, v, box_volume):
-    """e_v = (1/V_box) sum_i m_i |v_i|^2 / 2."""
+    """e_v = (1/V_box) sum_i m_i |v_i|^2 / 2 (V_box the area in 2-D)."""
     return 0.5 * float(np.sum(m * np.einsum("ij,ij->i", v, v))) / box_volume
 
 

@@ -10,7 +10,9 @@ R_i / (1 - R_i) is the ratio of the implicit SFS to the convective stress; R lie
 [0, 1], with R = 0 where both vanish (fluid at rest).  R is not Galilean invariant (the
 convective stress is not), as in the paper.
 
-Symmetric tensors are stored as 6 components (xx, xy, xz, yy, yz, zz).
+Symmetric tensors are stored as 6 components (xx, xy, xz, yy, yz, zz).  Eqs. (4.6, 4.7) hold
+in 2-D as written: a planar kernel id (a planar run) gives the 2-D kernel and one layer of
+neighbour cells, and only xx, xy, yy are non-zero (no z velocity differences).
 """
 from __future__ import annotations
 
@@ -20,8 +22,8 @@ import numpy as np
 from numba import prange
 
 from ..jit import loop, physics
-from ..kernels import kernel_w
-from ..neighbours import neighbour_list
+from ..kernels import kernel_dimension, kernel_w
+from ..neighbours import neighbour_list, periodic_length
 from ..physics.passes import separation
 
 #: Names of the six stored components.
@@ -80,14 +82,17 @@ def _tau_loop(x, v, m, H, box, start, end, nbr, kid, tau):
 
 
 def implicit_sfs(x, v, m, H, box, kid):
-    """tau_imp (N, 6) of eq. (4.6) with W(r_ij, H_i), H the kernel support radius."""
+    """tau_imp (N, 6) of eq. (4.6) with W(r_ij, H_i), H the kernel support radius; the
+    dimension is that of the kernel id ``kid``."""
     box = np.asarray(box, dtype=np.float64)
+    dim = kernel_dimension(int(kid))
     x = np.ascontiguousarray(np.mod(np.asarray(x, np.float64), box))
     H = np.ascontiguousarray(H, dtype=np.float64)
     hmax = float(H.max())
-    if 2.0 * hmax >= box.min():
-        raise ValueError(f"kernel support {hmax:.4g} exceeds half the box {box.min():.4g}")
-    nl = neighbour_list(x, H, box)
+    length = periodic_length(box, dim)
+    if 2.0 * hmax >= length:
+        raise ValueError(f"kernel support {hmax:.4g} exceeds half the box {length:.4g}")
+    nl = neighbour_list(x, H, box, dimension=dim)
     tau = np.zeros((x.shape[0], 6))
     _tau_loop(x, np.ascontiguousarray(v, dtype=np.float64),
               np.ascontiguousarray(m, dtype=np.float64), H, box, nl.start, nl.end, nl.nbr,

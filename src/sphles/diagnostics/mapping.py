@@ -11,6 +11,9 @@ query points, no atomics), used for the spectrum grid (paper section 4, Bauer & 
   f(y) = sum_j V_j f_j W(|y - x_j|, H_j) / sum_j V_j W(|y - x_j|, H_j), V_j = m_j / rho_j,
   a scatter-form SPH interpolant with each particle's own support radius H_j.  A point that
   no kernel reaches falls back to its nearest particle.
+
+A planar run (``dimension`` 2, a planar kernel id: every z = 0, the box's third length 1)
+bins its particles into one layer of cells, and its query points lie in the plane z = 0.
 """
 from __future__ import annotations
 
@@ -44,9 +47,15 @@ class CellGrid:
         self.xs = np.ascontiguousarray(x[self.order])
 
 
-def _cells_for_spacing(box, n, per_cell=1.0):
-    """Cells per dimension so that a cell holds about ``per_cell`` particles."""
+def _cells_for_spacing(box, n, per_cell=1.0, dimension=3):
+    """Cells per dimension so that a cell holds about ``per_cell`` particles (one layer of
+    cells in 2-D)."""
     box = np.asarray(box, dtype=np.float64)
+    if dimension == 2:
+        w = (per_cell * float(box[0] * box[1]) / max(n, 1)) ** 0.5
+        nc = np.maximum(1, np.floor(box / w)).astype(np.int64)
+        nc[2] = 1
+        return nc
     w = (per_cell * float(np.prod(box)) / max(n, 1)) ** (1.0 / 3.0)
     return np.maximum(1, np.floor(box / w)).astype(np.int64)
 
@@ -117,11 +126,12 @@ def _nearest_loop(xs, order, start, box, ncell, q, out):
         out[iq] = bj
 
 
-def nearest_particle(x, box, points, grid: CellGrid | None = None):
-    """Index of the nearest particle (periodic minimum image) to each point (M, 3)."""
+def nearest_particle(x, box, points, grid: CellGrid | None = None, dimension=3):
+    """Index of the nearest particle (periodic minimum image) to each point (M, 3);
+    ``dimension`` 2: a planar run (one layer of cells)."""
     points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
     if grid is None:
-        grid = CellGrid(x, box, _cells_for_spacing(box, len(x)))
+        grid = CellGrid(x, box, _cells_for_spacing(box, len(x), dimension=dimension))
     out = np.empty(points.shape[0], dtype=np.int64)
     _nearest_loop(grid.xs, grid.order, grid.start, grid.box, grid.ncell, points, out)
     return out
@@ -174,14 +184,17 @@ def _interp_loop(xs, order, start, box, ncell, reach, Hs, Vs, fs, kid, q, out, w
 
 def kernel_interpolate(x, box, points, fields, vol, H, kid):
     """Shepard-normalised kernel interpolation of ``fields`` (N, F) to ``points`` (M, 3)
-    (see the module docstring); returns (M, F)."""
+    (see the module docstring); returns (M, F).  A planar ``kid`` (the run's kernel id)
+    gives the 2-D kernel and one layer of cells."""
+    from ..kernels import kernel_dimension
     from ..neighbours import cell_layout
     points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
     fields = np.asarray(fields, dtype=np.float64)
     squeeze = fields.ndim == 1
     fields = fields.reshape(len(x), -1)
     H = np.asarray(H, dtype=np.float64)
-    ncell, reach = cell_layout(box, float(H.max()))
+    dim = kernel_dimension(int(kid))
+    ncell, reach = cell_layout(box, float(H.max()), dimension=dim)
     grid = CellGrid(x, box, ncell)
     o = grid.order
     out = np.zeros((points.shape[0], fields.shape[1]))
@@ -191,5 +204,5 @@ def kernel_interpolate(x, box, points, fields, vol, H, kid):
                  np.ascontiguousarray(fields[o]), int(kid), points, out, wsum)
     empty = wsum <= 0.0
     if empty.any():
-        out[empty] = fields[nearest_particle(x, box, points[empty])]
+        out[empty] = fields[nearest_particle(x, box, points[empty], dimension=dim)]
     return out[:, 0] if squeeze else out

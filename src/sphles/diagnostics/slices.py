@@ -8,6 +8,9 @@ snapshot.
 Image convention: ``image[row, col]`` with columns along the first in-plane axis and rows
 along the second (for the plane x = x0: columns y, rows z), row 0 at the lower edge, to be
 drawn with ``origin="lower"`` and ``extent``.
+
+A planar run's slice is its plane z = 0 itself (``axis = "z"``, ``position = 0``: columns x,
+rows y), found with one layer of cells (``dimension`` 2).
 """
 from __future__ import annotations
 
@@ -48,10 +51,10 @@ def plane_points(box, axis=0, position=None, npix=256):
     return pts, (rows, cols), (0.0, lu, 0.0, lw)
 
 
-def slice_map(x, box, axis=0, position=None, npix=256):
+def slice_map(x, box, axis=0, position=None, npix=256, dimension=3):
     """Nearest-particle index per pixel, shape (rows, cols), and the image extent."""
     pts, shape, extent = plane_points(box, axis, position, npix)
-    return nearest_particle(x, box, pts).reshape(shape), extent
+    return nearest_particle(x, box, pts, dimension=dimension).reshape(shape), extent
 
 
 def initial_positions(ids, x0, ids0):

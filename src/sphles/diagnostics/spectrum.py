@@ -23,6 +23,17 @@ Method (Bauer & Springel 2012, MNRAS 423, 2558; Durran, Weyn & Menchaca 2017, MW
 
 The shape of E comes from the grid field, its integral from the particles.  The paper plots
 E(k) / (e_v L_c) with L_c = 1, which integrates to one.
+
+Planar runs (``dimension`` 2; docs/running.md, "Planar (2-D) runs: output"): the same four
+steps in the plane z = 0 with d = 2: an N_g^2 grid of cell centres (N_g = round(N^(1/2))),
+the in-plane velocity (u, v) (w = 0 in a planar run), u_hat(k) = N_g^-2 sum_g u(y_g)
+exp(-i k . y_g) with Parseval (1/N_g^2) sum_g |u|^2 = sum_k |u_hat|^2, integer shells in
+|k| = (k_x^2 + k_y^2)^(1/2), and the normalisation to e_v = (1/A) sum_i m_i |v_i|^2 / 2 with
+A = L_x L_y the area (prod(box) with the unit depth), so again sum_n E(k_n) dk = e_v exactly
+and ``mapping_ratio`` is exactly 1 for uniform masses on a lattice with N_g^2 = N.  The
+kernel mapping uses the planar kernel id (its 2-D normalisation).  The dimension is the
+caller's (``dimension``, else the snapshot's Dimension, else the dimension of ``kid``), never
+guessed from the coordinates.
 """
 from __future__ import annotations
 
@@ -30,42 +41,98 @@ import math
 
 import numpy as np
 
+from ..kernels import kernel_dimension
 from .energy import kinetic_energy
 from .mapping import kernel_interpolate, nearest_particle
 
 
-def default_grid_size(n_particles):
-    """N_g = N^(1/3), rounded to the nearest integer."""
+def default_grid_size(n_particles, dimension=3):
+    """N_g = N^(1/d), rounded to the nearest integer."""
+    if dimension == 2:
+        return max(2, int(round(n_particles ** 0.5)))
     return max(2, int(round(n_particles ** (1.0 / 3.0))))
 
 
-def grid_points(box, ng):
-    """Cell centres (ng^3, 3) of an ng^3 grid in the box, C order (x slowest)."""
+def grid_points(box, ng, dimension=3):
+    """Cell centres (ng^d, 3) of an ng^d grid in the box, C order (x slowest); in 2-D in the
+    plane z = 0 of the particles."""
     box = np.asarray(box, dtype=np.float64)
+    if dimension == 2:
+        axes = [(np.arange(ng) + 0.5) * (box[d] / ng) for d in range(2)]
+        X, Y = np.meshgrid(*axes, indexing="ij")
+        return np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
     axes = [(np.arange(ng) + 0.5) * (box[d] / ng) for d in range(3)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
     return np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
 
 
-def velocity_grid(x, v, box, ng, method="nearest", vol=None, H=None, kid=None):
-    """The particle velocity on the ng^3 cell centres, shape (3, ng, ng, ng)."""
-    pts = grid_points(box, ng)
+def _dimension(dimension, kid):
+    """The explicit ``dimension``, else that of the kernel id, else 3; a contradiction is
+    an error."""
+    if dimension is None:
+        return 3 if kid is None else kernel_dimension(int(kid))
+    dimension = int(dimension)
+    if dimension not in (2, 3):
+        raise ValueError(f"dimension = {dimension}: expected 2 or 3")
+    if kid is not None and kernel_dimension(int(kid)) != dimension:
+        raise ValueError(f"kernel id {kid} is {kernel_dimension(int(kid))}-D, the spectrum "
+                         f"was asked for in {dimension}-D")
+    return dimension
+
+
+def velocity_grid(x, v, box, ng, method="nearest", vol=None, H=None, kid=None,
+                  dimension=None):
+    """The particle velocity on the ng^d cell centres: shape (3, ng, ng, ng) in 3-D, the
+    in-plane components (2, ng, ng) in 2-D (``dimension``, else that of ``kid``)."""
+    dim = _dimension(dimension, kid)
+    pts = grid_points(box, ng, dim)
     if method == "nearest":
-        u = np.asarray(v, dtype=np.float64)[nearest_particle(x, box, pts)]
+        u = np.asarray(v, dtype=np.float64)[nearest_particle(x, box, pts, dimension=dim)]
     elif method == "kernel":
         if vol is None or H is None or kid is None:
             raise ValueError("kernel interpolation needs the particle volumes, H and kernel")
         u = kernel_interpolate(x, box, pts, v, vol, H, kid)
     else:
         raise ValueError(f"unknown grid mapping {method!r}; allowed: nearest, kernel")
+    if dim == 2:
+        return np.ascontiguousarray(u[:, :2].T.reshape(2, ng, ng))
     return np.ascontiguousarray(u.T.reshape(3, ng, ng, ng))
 
 
-def shell_spectrum(u, box):
-    """(k_n, E_g(k_n), dk) of a periodic grid field u (C, ng, ng, ng) on a cubic box:
-    integer shells n = 0 .. n_max of width dk = 2 pi / L, E_g = sum_shell |u_hat|^2 / (2 dk),
-    so that sum E_g dk = (1/2) <|u|^2> (Parseval, to round-off)."""
+def _shell_spectrum_2d(u, box):
+    """:func:`shell_spectrum` of a planar field u (C, ng, ng) on a square box (L, L, 1)."""
+    if not abs(box[1] - box[0]) <= 1e-12 * box[0]:
+        raise ValueError(f"the 2-D spectrum needs a square box, got {box.tolist()}")
+    ng = u.shape[-1]
+    if u.ndim != 3 or u.shape[-2:] != (ng, ng):
+        raise ValueError(f"expected a square grid (C, ng, ng), got shape {u.shape}")
+    dk = 2.0 * math.pi / box[0]
+    m = np.fft.fftfreq(ng, 1.0 / ng)                 # integer wave numbers, full axis
+    my = np.fft.rfftfreq(ng, 1.0 / ng)               # non-negative, last (halved) axis
+    kmag = np.sqrt(m[:, None] ** 2 + my[None, :] ** 2)
+    shell = np.floor(kmag + 0.5).astype(np.int64)
+    weight = np.full(my.shape, 2.0)                  # ky and -ky counted once by rfft
+    weight[0] = 1.0
+    if ng % 2 == 0:
+        weight[-1] = 1.0
+    nshell = int(shell.max()) + 1
+    power = np.zeros(kmag.shape)
+    for c in range(u.shape[0]):
+        uh = np.fft.rfft2(u[c]) / ng ** 2
+        power += uh.real ** 2 + uh.imag ** 2
+    power *= weight[None, :]
+    E = 0.5 * np.bincount(shell.ravel(), weights=power.ravel(), minlength=nshell) / dk
+    return np.arange(nshell) * dk, E, dk
+
+
+def shell_spectrum(u, box, dimension=3):
+    """(k_n, E_g(k_n), dk) of a periodic grid field u (C, ng, ng, ng) on a cubic box (in
+    2-D: u (C, ng, ng) on a square box): integer shells n = 0 .. n_max of width
+    dk = 2 pi / L, E_g = sum_shell |u_hat|^2 / (2 dk), so that sum E_g dk = (1/2) <|u|^2>
+    (Parseval, to round-off)."""
     box = np.asarray(box, dtype=np.float64)
+    if dimension == 2:
+        return _shell_spectrum_2d(np.asarray(u, dtype=np.float64), box)
     if not np.allclose(box, box[0], rtol=1e-12):
         raise ValueError(f"the spectrum needs a cubic box, got {box.tolist()}")
     u = np.asarray(u, dtype=np.float64)
@@ -92,22 +159,28 @@ def shell_spectrum(u, box):
     return np.arange(nshell) * dk, E, dk
 
 
-def energy_spectrum(snap, ng=None, method="nearest", kid=None):
+def energy_spectrum(snap, ng=None, method="nearest", kid=None, dimension=None):
     """Spectrum of a snapshot dict (``sphles.io.snapshots.read_snapshot``).
 
     Returns a dict: k, E (normalised so that sum E dk = e_v), E_grid (un-normalised,
     sum E_grid dk = e_grid), dk, e_v, e_grid, mapping_ratio = e_v / (rho_mean e_grid), ng,
-    method.  ``kid`` (kernel id) is needed for ``method="kernel"``.
+    method, dimension.  ``kid`` (kernel id; planar for a planar run) is needed for
+    ``method="kernel"``.  ``dimension``: 2 or 3, else the snapshot's 'Dimension' entry, else
+    that of ``kid``, else 3 (a ``kid`` of another dimension is an error).
     """
     x, v, m = snap["Coordinates"], snap["Velocities"], snap["Masses"]
     box = np.asarray(snap["BoxLengths"], dtype=np.float64)
+    if dimension is None:
+        dimension = snap.get("Dimension")
+    dim = _dimension(dimension, kid)
     n = len(m)
-    ng = default_grid_size(n) if ng is None else int(ng)
+    ng = default_grid_size(n, dim) if ng is None else int(ng)
     vol = None
     if method == "kernel":
         vol = np.asarray(m, float) / np.asarray(snap["Density"], float)
-    u = velocity_grid(x, v, box, ng, method, vol=vol, H=snap.get("SmoothingLength"), kid=kid)
-    k, Eg, dk = shell_spectrum(u, box)
+    u = velocity_grid(x, v, box, ng, method, vol=vol, H=snap.get("SmoothingLength"), kid=kid,
+                      dimension=dim)
+    k, Eg, dk = shell_spectrum(u, box, dim)
     V = float(np.prod(box))
     e_v = kinetic_energy(np.asarray(m, float), np.asarray(v, float), V)
     e_grid = float(np.sum(Eg) * dk)
@@ -115,7 +188,7 @@ def energy_spectrum(snap, ng=None, method="nearest", kid=None):
     rho_mean = float(np.sum(m)) / V
     return {"k": k, "E": Eg * scale, "E_grid": Eg, "dk": dk, "e_v": e_v, "e_grid": e_grid,
             "mapping_ratio": e_v / (rho_mean * e_grid) if e_grid > 0 else math.nan,
-            "ng": ng, "method": method}
+            "ng": ng, "method": method, "dimension": dim}
 
 
 def kernel_wavenumber(H):

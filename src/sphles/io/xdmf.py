@@ -12,6 +12,18 @@ In ParaView: File > Open, pick ``snapshots.xmf`` (or one ``snapshot_NNNN.xmf``) 
 the "Xdmf Reader" (XDMF 2) when asked; Apply; show it as "Points" (or "Point Gaussian") and
 colour by any attribute.  The .xmf files contain only paths relative to themselves, so a
 run directory can be moved as a whole.
+
+Planar (2-D) snapshots (two-column Coordinates, Velocities, Acceleration and a 2x2
+VelocityGradient: :mod:`sphles.io.snapshots`) are described as they are stored:
+``GeometryType="XY"`` (ParaView places the points in the plane z = 0), (N, 2) datasets as
+2-component "Vector" attributes and the (N, 2, 2) gradient as a "Matrix" attribute.
+ParaView shows the 2-component arrays as arrays of two components (colour by a component or
+the magnitude); for glyphs or stream lines, which need 3-component vectors, make one with
+the Calculator filter (``Velocities_X*iHat + Velocities_Y*jHat``).  yt: its Gadget
+frontend (``sphles.io.load_yt``) assumes three-column Coordinates (``dimensionality = 3``)
+and cannot open a 2-D file; read it with ``sphles.io.snapshots.read_snapshot`` (which pads
+z = 0) and pass the arrays to ``yt.load_particles`` with the bounding box
+[[0, L_x], [0, L_y], [0, 1]].
 """
 from __future__ import annotations
 
@@ -61,10 +73,12 @@ def _attributes(h5path, group, rel, n, skip=("Coordinates",), prefix=""):
                 continue
             if d.ndim == 1:
                 kind = "Scalar"
-            elif d.shape[1:] == (3,):
+            elif d.shape[1:] in ((3,), (2,)):
                 kind = "Vector"
             elif d.shape[1:] == (3, 3):
                 kind = "Tensor"
+            elif d.shape[1:] == (2, 2):
+                kind = "Matrix"
             elif d.shape[1:] == (6,):
                 kind = "Tensor6"
             else:
@@ -83,11 +97,13 @@ def grid_xml(snapshot_path, xmf_dir, analysis_path=None):
         t = float(h["Header"].attrs.get("Time", 0.0))
         c = h["PartType0/Coordinates"]
         n, dtype = c.shape[0], c.dtype
+        cols = c.shape[1] if c.ndim == 2 else 3
+    geometry = "XY" if cols == 2 else "XYZ"
     lines = [f'<Grid Name="{escape(snapshot_path.stem)}" GridType="Uniform">',
              f'<Time Value="{t!r}"/>',
              f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>',
-             '<Geometry GeometryType="XYZ">',
-             _data_item(f"{rel}:/PartType0/Coordinates", (n, 3), dtype),
+             f'<Geometry GeometryType="{geometry}">',
+             _data_item(f"{rel}:/PartType0/Coordinates", (n, cols), dtype),
              '</Geometry>']
     lines += _attributes(snapshot_path, "PartType0", rel, n)
     if analysis_path is not None and Path(analysis_path).exists():

@@ -159,3 +159,28 @@ def test_planar_configuration_choices_and_refusals():
     with pytest.raises(ConfigError, match="2-D"):
         load_config(None, ["case.name=taylor_green_2d", "scheme.n_ngb=128"])
     load_config(None, ["case.name=taylor_green_2d", "sfs.model=smagorinsky"])
+
+
+def test_snapshot_start_takes_the_files_dimension(tmp_path):
+    """case.name = "snapshot" with case.dimension = 0 is the file's dimension (Header/
+    Dimension of a planar snapshot: 2), the start continues the planar state, and an
+    explicit case.dimension = 3 for a planar file is refused with a ConfigError."""
+    from sphles.io.snapshots import write_snapshot
+    from sphles.runner import make_simulation
+    sim = Simulation(_planar("case.name=taylor_green_2d", "case.n=16"))
+    for _ in range(2):
+        sim.step()
+    path = tmp_path / "planar.h5"
+    write_snapshot(path, sim)
+    cfg = load_config(None, ["case.name=snapshot", f"case.file={path}", "run.t_end=1",
+                             "run.progress_interval=1e9"])
+    assert cfg.case.dimension == 2 and cfg.scheme.n_ngb == pytest.approx(30.7065, abs=1e-3)
+    start = make_simulation(cfg)
+    ia, ib = np.argsort(sim.state.ids), np.argsort(start.state.ids)
+    assert np.array_equal(sim.state.x[ia], start.state.x[ib])
+    assert np.array_equal(sim.state.v[ia], start.state.v[ib])
+    assert start.backend.dimension == 2
+    bad = load_config(None, ["case.name=snapshot", f"case.file={path}", "case.dimension=3",
+                             "run.t_end=1"])
+    with pytest.raises(ConfigError, match="dimension"):
+        make_simulation(bad)

@@ -80,7 +80,8 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "dimension": Option(int, 0, "spatial dimension of the run: 3, or 2 (a planar run: "
                             "two coordinates, the kernels' 2-D normalisations, the 2-D "
                             "neighbour number; docs/method.md section 7b); 0 = the case's own "
-                            "(2 for taylor_green_2d and double_shear_layer, 3 otherwise); 3 "
+                            "(2 for taylor_green_2d and double_shear_layer, a snapshot's own "
+                            "for case.name = snapshot, 3 otherwise); 3 "
                             "with a 2-D case runs it as a thin periodic 3-D box of "
                             "case.layers layers", choices=(0, 2, 3)),
         "velocity": Option(float, 1.0, "velocity amplitude V0 of the Taylor-Green vortex",
@@ -456,6 +457,18 @@ def from_dict(data: dict) -> Config:
 DEFAULT_N_NGB = 128.0
 
 
+def _snapshot_file_dimension(path):
+    """The dimension of a snapshot file (io.snapshots.snapshot_dimension); 3 where the file
+    cannot be read (the start reports that error itself)."""
+    try:
+        import h5py
+        from .io.snapshots import snapshot_dimension
+        with h5py.File(path, "r") as h:
+            return snapshot_dimension(h["Header"].attrs, h["PartType0/Coordinates"].shape)
+    except (OSError, KeyError, ValueError, ImportError):
+        return 3
+
+
 def _resolve_auto(cfg: Config):
     """Fill in the automatic values (case.dimension = 0, scheme.n_ngb = 0) in place, so that
     every reader sees the number the run uses; the names resolved are kept in
@@ -463,7 +476,9 @@ def _resolve_auto(cfg: Config):
     from .kernels import planar_neighbour_number
     auto = set()
     if cfg.case.dimension == 0:
-        cfg.case.dimension = CASE_DIMENSION.get(cfg.case.name, 3)
+        cfg.case.dimension = (_snapshot_file_dimension(cfg.case.file)
+                              if cfg.case.name == "snapshot" else
+                              CASE_DIMENSION.get(cfg.case.name, 3))
         auto.add(("case", "dimension"))
     if cfg.scheme.n_ngb == 0.0:
         cfg.scheme.n_ngb = (round(planar_neighbour_number(DEFAULT_N_NGB), 4)

@@ -317,10 +317,11 @@ def make_simulation(cfg: Config) -> Simulation:
         def read():
             try:
                 if not comm.parallel:
-                    return state_from_snapshot(cfg.case.file), None
+                    return state_from_snapshot(cfg.case.file,
+                                               dimension=cfg.case.dimension), None
                 n = snapshot_size(cfg.case.file)    # each rank reads its rows only
-                return state_from_snapshot(cfg.case.file,
-                                           rank_rows(n, comm.rank, comm.size)), n
+                return state_from_snapshot(cfg.case.file, rank_rows(n, comm.rank, comm.size),
+                                           dimension=cfg.case.dimension), n
             except (SnapshotError, OSError, KeyError) as e:
                 raise ConfigError(f"case.file = {cfg.case.file!r}: {e}") from None
 

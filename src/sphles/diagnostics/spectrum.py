@@ -99,64 +99,48 @@ def velocity_grid(x, v, box, ng, method="nearest", vol=None, H=None, kid=None,
     return np.ascontiguousarray(u.T.reshape(3, ng, ng, ng))
 
 
-def _shell_spectrum_2d(u, box):
-    """:func:`shell_spectrum` of a planar field u (C, ng, ng) on a square box (L, L, 1)."""
-    if not abs(box[1] - box[0]) <= 1e-12 * box[0]:
-        raise ValueError(f"the 2-D spectrum needs a square box, got {box.tolist()}")
+def _shell_sum(u, dk, d):
+    """(k_n, E_g(k_n), dk) of the d-dimensional grid field u (C, ng, ..., ng): the rfft over
+    the last axis keeps its non-negative half, so its modes 0 < k < Nyquist count twice."""
     ng = u.shape[-1]
-    if u.ndim != 3 or u.shape[-2:] != (ng, ng):
-        raise ValueError(f"expected a square grid (C, ng, ng), got shape {u.shape}")
-    dk = 2.0 * math.pi / box[0]
-    m = np.fft.fftfreq(ng, 1.0 / ng)                 # integer wave numbers, full axis
-    my = np.fft.rfftfreq(ng, 1.0 / ng)               # non-negative, last (halved) axis
-    kmag = np.sqrt(m[:, None] ** 2 + my[None, :] ** 2)
+    m = np.fft.fftfreq(ng, 1.0 / ng)                 # integer wave numbers, full axes
+    ml = np.fft.rfftfreq(ng, 1.0 / ng)               # non-negative, last (halved) axis
+    axes = np.meshgrid(*([m] * (d - 1) + [ml]), indexing="ij", sparse=True)
+    kmag = np.sqrt(sum(a ** 2 for a in axes))
     shell = np.floor(kmag + 0.5).astype(np.int64)
-    weight = np.full(my.shape, 2.0)                  # ky and -ky counted once by rfft
+    weight = np.full(ml.shape, 2.0)
     weight[0] = 1.0
     if ng % 2 == 0:
         weight[-1] = 1.0
     nshell = int(shell.max()) + 1
     power = np.zeros(kmag.shape)
     for c in range(u.shape[0]):
-        uh = np.fft.rfft2(u[c]) / ng ** 2
+        uh = np.fft.rfftn(u[c]) / ng ** d
         power += uh.real ** 2 + uh.imag ** 2
-    power *= weight[None, :]
+    power *= weight
     E = 0.5 * np.bincount(shell.ravel(), weights=power.ravel(), minlength=nshell) / dk
     return np.arange(nshell) * dk, E, dk
 
 
 def shell_spectrum(u, box, dimension=3):
     """(k_n, E_g(k_n), dk) of a periodic grid field u (C, ng, ng, ng) on a cubic box (in
-    2-D: u (C, ng, ng) on a square box): integer shells n = 0 .. n_max of width
+    2-D: u (C, ng, ng) on a square box (L, L, 1)): integer shells n = 0 .. n_max of width
     dk = 2 pi / L, E_g = sum_shell |u_hat|^2 / (2 dk), so that sum E_g dk = (1/2) <|u|^2>
     (Parseval, to round-off)."""
     box = np.asarray(box, dtype=np.float64)
-    if dimension == 2:
-        return _shell_spectrum_2d(np.asarray(u, dtype=np.float64), box)
-    if not np.allclose(box, box[0], rtol=1e-12):
-        raise ValueError(f"the spectrum needs a cubic box, got {box.tolist()}")
     u = np.asarray(u, dtype=np.float64)
     ng = u.shape[-1]
-    if u.shape[-3:] != (ng, ng, ng):
-        raise ValueError(f"expected a cubic grid, got shape {u.shape}")
-    dk = 2.0 * math.pi / box[0]
-    m = np.fft.fftfreq(ng, 1.0 / ng)                 # integer wave numbers, full axes
-    mz = np.fft.rfftfreq(ng, 1.0 / ng)               # non-negative, last (halved) axis
-    kmag = np.sqrt(m[:, None, None] ** 2 + m[None, :, None] ** 2 + mz[None, None, :] ** 2)
-    shell = np.floor(kmag + 0.5).astype(np.int64)
-    # rfft keeps kz >= 0: the modes kz and -kz (0 < kz < Nyquist) are counted twice
-    weight = np.full(mz.shape, 2.0)
-    weight[0] = 1.0
-    if ng % 2 == 0:
-        weight[-1] = 1.0
-    nshell = int(shell.max()) + 1
-    power = np.zeros(kmag.shape)
-    for c in range(u.shape[0]):
-        uh = np.fft.rfftn(u[c]) / ng ** 3
-        power += uh.real ** 2 + uh.imag ** 2
-    power *= weight[None, None, :]
-    E = 0.5 * np.bincount(shell.ravel(), weights=power.ravel(), minlength=nshell) / dk
-    return np.arange(nshell) * dk, E, dk
+    if dimension == 2:
+        if not abs(box[1] - box[0]) <= 1e-12 * box[0]:
+            raise ValueError(f"the 2-D spectrum needs a square box, got {box.tolist()}")
+        if u.ndim != 3 or u.shape[-2:] != (ng, ng):
+            raise ValueError(f"expected a square grid (C, ng, ng), got shape {u.shape}")
+    else:
+        if not np.allclose(box, box[0], rtol=1e-12):
+            raise ValueError(f"the spectrum needs a cubic box, got {box.tolist()}")
+        if u.shape[-3:] != (ng, ng, ng):
+            raise ValueError(f"expected a cubic grid, got shape {u.shape}")
+    return _shell_sum(u, 2.0 * math.pi / box[0], 2 if dimension == 2 else 3)
 
 
 def energy_spectrum(snap, ng=None, method="nearest", kid=None, dimension=None):

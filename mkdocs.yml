@@ -36,6 +36,7 @@ nav:
       - Numerical dissipation, low Mach: notebook/low_mach.md
       - Noise mitigation: notebook/noise_mitigation.md
       - δ+-SPH beside WCMFM: notebook/delta_plus.md
+      - Planar (2-D) runs: notebook/planar.md
       - Old page results.md: results.md
       - Old page noise_mitigation.md: noise_mitigation.md
 # Broken links and anchors are errors under strict; a page missing from the nav is only

@@ -109,9 +109,10 @@ def test_planar_run_conserves_mass_and_momentum(method):
 
 def test_planar_vortex_decays_at_the_viscous_rate():
     """The 2-D Taylor-Green vortex (delta+-SPH, 32^2, Re = 10, Ma = 0.1, to t = 2): e_v decays
-    as exp(-4 nu t); the fitted rate within 5 % of 4 nu (measured -1.4 % at 32^2; the 3-D
-    Monaghan-Cleary K = 10 in place of the planar 8 would make it +25 %), its velocity
-    error against the exact field below 4 % (measured 1.8 %)."""
+    as exp(-4 nu t); the fitted rate within 5 % of 4 nu (measured +1.6 % at 32^2 with the
+    planar default N_ngb = 50.27, -1.4 % at 30.70; the 3-D Monaghan-Cleary K = 10 in place of
+    the planar 8 makes it +26.5 %), its velocity error against the exact field below 4 %
+    (measured 1.5 %)."""
     re, t_end = 10.0, 2.0
     cfg = _planar("case.name=taylor_green_2d", "case.n=32", "scheme.method=delta_plus_sph",
                   "fluid.c_s=10", "fluid.p_ref=25", f"fluid.eta={1.0 / re}")
@@ -135,13 +136,15 @@ def test_planar_vortex_decays_at_the_viscous_rate():
 
 
 def test_planar_configuration_choices_and_refusals():
-    """case.dimension = 0 is the case's own; N_ngb = 0 is 128 in 3-D and its planar
-    counterpart in 2-D; a 3-D case, sigma (which vanishes in 2-D flows), a model of 3-D
+    """case.dimension = 0 is the case's own; N_ngb = 0 is 128 in 3-D, in 2-D WCMFM's planar
+    counterpart of it and delta+-SPH's pi 4^2; a 3-D case, sigma (which vanishes in 2-D flows), a model of 3-D
     passes and a z velocity are refused in 2-D with messages that say why."""
     c = load_config(None, ["case.name=taylor_green_2d"])
     assert c.case.dimension == 2
     assert c.scheme.n_ngb == pytest.approx(planar_neighbour_number(128.0), rel=1e-4)
     assert planar_neighbour_number(128.0) == pytest.approx(30.7065, abs=1e-3)
+    dp = load_config(None, ["case.name=taylor_green_2d", "scheme.method=delta_plus_sph"])
+    assert dp.scheme.n_ngb == pytest.approx(16.0 * math.pi, rel=1e-5)
     c3 = load_config(None, [])
     assert c3.case.dimension == 3 and c3.scheme.n_ngb == 128.0
     # replace resolves the automatic values afresh

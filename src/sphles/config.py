@@ -152,9 +152,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
                          choices=("cubic_spline", "quintic_spline", "wendland_c2",
                                   "wendland_c4", "wendland_c6")),
         "n_ngb": Option(float, 0.0, "effective neighbour number N_ngb = (4 pi/3) H^3 n (pi "
-                        "H^2 n in 2-D); 0 = 128 in 3-D and its 2-D counterpart by the "
-                        "kernel's support, pi (96/pi)^(2/3) = 30.70 (the same H in lattice "
-                        "spacings); allowed range depends on the kernel and the dimension",
+                        "H^2 n in 2-D); 0 = 128 in 3-D; in 2-D 30.70 for wcmfm (its "
+                        "counterpart by the kernel's support, pi (96/pi)^(2/3): the same H "
+                        "= 3.13 lattice spacings) and 50.27 for delta_plus_sph (pi 4^2: H = "
+                        "4 spacings, the 2-D delta-SPH support; at 30.70 its vortex error "
+                        "grows with resolution, docs/notebook/planar.md); allowed range "
+                        "depends on the kernel and the dimension",
                         lo=0, hi=2000),
         "courant": Option(float, 0.4, "Courant factor C of the time step", lo=0.0, hi=1.0,
                           lo_open=True),
@@ -453,8 +456,14 @@ def from_dict(data: dict) -> Config:
     return cfg
 
 
-#: N_ngb of scheme.n_ngb = 0 in 3-D (in 2-D: kernels.planar_neighbour_number of it)
+#: N_ngb of scheme.n_ngb = 0 in 3-D
 DEFAULT_N_NGB = 128.0
+#: ... and in 2-D, per scheme (docs/method.md section 7b): WCMFM's is the counterpart of 128 by
+#: the kernel's support (kernels.planar_neighbour_number: the same H = 3.126 dx, 30.70);
+#: delta+-SPH's pi 4^2 = 50.27 (H = 4 dx, the support 2h, h = 2 dx, of the 2-D delta-SPH
+#: literature), because at 30.70 its 2-D vortex error grows with resolution (4.3 % at 50^2,
+#: 27 % at 200^2; docs/notebook/planar.md)
+PLANAR_N_NGB = {"wcmfm": 30.7065, "delta_plus_sph": 50.2655}
 
 
 def _snapshot_file_dimension(path):
@@ -473,7 +482,6 @@ def _resolve_auto(cfg: Config):
     """Fill in the automatic values (case.dimension = 0, scheme.n_ngb = 0) in place, so that
     every reader sees the number the run uses; the names resolved are kept in
     ``cfg._auto`` (Config.replace resolves them afresh)."""
-    from .kernels import planar_neighbour_number
     auto = set()
     if cfg.case.dimension == 0:
         cfg.case.dimension = (_snapshot_file_dimension(cfg.case.file)
@@ -481,8 +489,8 @@ def _resolve_auto(cfg: Config):
                               CASE_DIMENSION.get(cfg.case.name, 3))
         auto.add(("case", "dimension"))
     if cfg.scheme.n_ngb == 0.0:
-        cfg.scheme.n_ngb = (round(planar_neighbour_number(DEFAULT_N_NGB), 4)
-                            if cfg.case.dimension == 2 else DEFAULT_N_NGB)
+        cfg.scheme.n_ngb = (PLANAR_N_NGB[cfg.scheme.method] if cfg.case.dimension == 2
+                            else DEFAULT_N_NGB)
         auto.add(("scheme", "n_ngb"))
     cfg._auto = frozenset(auto)
 

@@ -110,4 +110,4 @@ def test_findings_questions_have_command_and_notebook_entry():
     for t in titles:
         from markdown.extensions.toc import slugify
         assert f"(#{slugify(t, '-')})" in text and slugify(t, "-") in anchors, t
-    assert len(text.split("\n")) <= 320
+    assert len(text.split("\n")) <= 350         # nine questions, each a screen or less

@@ -127,14 +127,16 @@ def test_a_specialised_parameter_must_not_be_assigned():
 
 def test_a_pass_is_specialised_on_the_switches_it_reads_only():
     """The H solve's functions read prm.kid only (themselves and through the functions they
-    pass the record to), or none: the other switches are dropped from their variants; the
-    force pass's pair reaches all five through force_pair."""
+    pass the record to: the kernel, and in the Newton step the dimension it carries), or
+    none: the other switches are dropped from their variants; the force pass's pair reaches
+    all five through force_pair, the volumes' update none."""
     from sphles.jit import used_constants
     from sphles.schemes.wcmfm import passes as P
     sw = (("prm.frame", 0), ("prm.kid", 3), ("prm.riemann", 0), ("prm.visc_limit", 2),
           ("prm.visc_mode", 1))
     assert used_constants(P.density_init.py_func, sw) == (("prm.kid", 3),)
-    assert used_constants(P.density_step.py_func, sw) == ()
+    assert used_constants(P.density_step.py_func, sw) == (("prm.kid", 3),)
+    assert used_constants(P.volumes_update.py_func, sw) == ()
     assert used_constants(P.forces_pair.py_func, sw) == sw
 
 

@@ -458,24 +458,33 @@ def from_dict(data: dict) -> Config:
 
 #: N_ngb of scheme.n_ngb = 0 in 3-D
 DEFAULT_N_NGB = 128.0
-#: ... and in 2-D, per scheme (docs/method.md section 7b): WCMFM's is the counterpart of 128 by
-#: the kernel's support (kernels.planar_neighbour_number: the same H = 3.126 dx, 30.70);
-#: delta+-SPH's pi 4^2 = 50.27 (H = 4 dx, the support 2h, h = 2 dx, of the 2-D delta-SPH
-#: literature), because at 30.70 its 2-D vortex error grows with resolution (4.3 % at 50^2,
-#: 27 % at 200^2; docs/notebook/planar.md)
-PLANAR_N_NGB = {"wcmfm": 30.7065, "delta_plus_sph": 50.2655}
+#: delta+-SPH's H in lattice spacings in 2-D (planar_n_ngb)
+DELTA_PLUS_PLANAR_H = 4.0
 
 
-def _snapshot_file_dimension(path):
-    """The dimension of a snapshot file (io.snapshots.snapshot_dimension); 3 where the file
-    cannot be read (the start reports that error itself)."""
-    try:
-        import h5py
-        from .io.snapshots import snapshot_dimension
-        with h5py.File(path, "r") as h:
-            return snapshot_dimension(h["Header"].attrs, h["PartType0/Coordinates"].shape)
-    except (OSError, KeyError, ValueError, ImportError):
-        return 3
+def planar_n_ngb(method):
+    """scheme.n_ngb = 0 in 2-D (docs/method.md section 7b), to 4 decimals: WCMFM's is the
+    counterpart of 128 by the kernel's support (kernels.planar_neighbour_number: the same
+    H = 3.126 dx, 30.7065); delta+-SPH's pi 4^2 = 50.2655 (H = 4 dx, the support 2h, h = 2
+    dx, of the 2-D delta-SPH literature), because at 30.70 its 2-D vortex error grows with
+    resolution (4.3 % at 50^2, 27 % at 200^2; docs/notebook/planar.md)."""
+    from .kernels import planar_neighbour_number
+    if method == "delta_plus_sph":
+        return round(math.pi * DELTA_PLUS_PLANAR_H ** 2, 4)
+    return round(planar_neighbour_number(DEFAULT_N_NGB), 4)
+
+
+def case_dimension(name, file=""):
+    """The dimension of case.dimension = 0 for the case ``name``: CASE_DIMENSION's, a
+    snapshot start's file's (3 where the file cannot be read: the start reports that error
+    itself), else 3."""
+    if name == "snapshot":
+        try:
+            from .io.snapshots import file_dimension
+            return file_dimension(file)
+        except (OSError, KeyError, ValueError, ImportError):
+            return 3
+    return CASE_DIMENSION.get(name, 3)
 
 
 def _resolve_auto(cfg: Config):
@@ -484,12 +493,10 @@ def _resolve_auto(cfg: Config):
     ``cfg._auto`` (Config.replace resolves them afresh)."""
     auto = set()
     if cfg.case.dimension == 0:
-        cfg.case.dimension = (_snapshot_file_dimension(cfg.case.file)
-                              if cfg.case.name == "snapshot" else
-                              CASE_DIMENSION.get(cfg.case.name, 3))
+        cfg.case.dimension = case_dimension(cfg.case.name, cfg.case.file)
         auto.add(("case", "dimension"))
     if cfg.scheme.n_ngb == 0.0:
-        cfg.scheme.n_ngb = (PLANAR_N_NGB[cfg.scheme.method] if cfg.case.dimension == 2
+        cfg.scheme.n_ngb = (planar_n_ngb(cfg.scheme.method) if cfg.case.dimension == 2
                             else DEFAULT_N_NGB)
         auto.add(("scheme", "n_ngb"))
     cfg._auto = frozenset(auto)

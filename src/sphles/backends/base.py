@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from ..engine import ITERATED, SERIES_MAXS, SERIES_MINS, SERIES_SUMS
-from ..kernels import PLANAR
+from ..kernels import kernel_dimension
 
 
 class NeighbourRadiusError(RuntimeError):
@@ -56,7 +56,7 @@ class Backend:
         self.passes = {p.name: p for p in (scheme.passes if passes is None else passes)}
         self.params = params
         #: the spatial dimension (2: a planar run, its kernel id's, kernels.kernel_dimension)
-        self.dimension = 2 if int(params.kid) >= PLANAR else 3
+        self.dimension = int(kernel_dimension(int(params.kid)))
         self.box_array = np.asarray(box, dtype=np.float64)
         self.box = tuple(float(b) for b in self.box_array)
         self.n = int(n)

@@ -125,6 +125,17 @@ def planar_lattice(counts, spacing, rng=None, jitter=0.0, rows=None):
     return np.ascontiguousarray(np.column_stack([x, np.zeros(len(x))])), ids
 
 
+def resolved_lattice(c, counts, dx, rows):
+    """The lattice of a case resolved along ``counts`` (two entries) with spacing dx: planar
+    (case.dimension = 2) or with case.layers layers along a thin z.  Returns (x0, ids, the
+    jitter's spacings, the cell volume, the box's z length)."""
+    if c.dimension == 2:
+        x0, ids = planar_lattice(counts, (dx, dx), rows=rows)
+        return x0, ids, (dx, dx, 0.0), dx * dx, 1.0
+    x0, ids = lattice(tuple(counts) + (c.layers,), (dx, dx, dx), rows=rows)
+    return x0, ids, (dx, dx, dx), dx ** 3, c.layers * dx
+
+
 def taylor_green_2d(cfg, rows=None):
     """2-D TGV: v = V0 (sin x cos y, -cos x sin y, 0), p = p_ref + rho V0^2/4 (cos 2x + cos 2y)
     on [0, 2 pi)^2 x [0, layers dx).  Exact solution of the Navier-Stokes equations with
@@ -134,22 +145,15 @@ def taylor_green_2d(cfg, rows=None):
     L = 2.0 * math.pi
     dx = L / n
     rng = np.random.default_rng(c.seed)
-    planar = c.dimension == 2
-    if planar:
-        x0, ids = planar_lattice((n, n), (dx, dx), rows=rows)
-    else:
-        x0, ids = lattice((n, n, c.layers), (dx, dx, dx), rows=rows)
+    x0, ids, spacing, cell, depth = resolved_lattice(c, (n, n), dx, rows)
     X, Y = x0[:, 0], x0[:, 1]
     V0 = c.velocity
     v = np.stack([V0 * np.sin(X) * np.cos(Y), -V0 * np.cos(X) * np.sin(Y), np.zeros_like(X)],
                  axis=1)
     rho = _tgv_density(cfg, f.rho_ref * V0 ** 2 / 4.0 * (np.cos(2 * X) + np.cos(2 * Y)),
                        2.0 * f.rho_ref * V0 ** 2 / 4.0)
-    if planar:
-        x = jittered(x0, ids, rng, c.jitter, (dx, dx, 0.0))
-        return _finish(x, v, rho, dx * dx, (L, L, 1.0), c.velocity_offset, ids)
-    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
-    return _finish(x, v, rho, dx ** 3, (L, L, c.layers * dx), c.velocity_offset, ids)
+    x = jittered(x0, ids, rng, c.jitter, spacing)
+    return _finish(x, v, rho, cell, (L, L, depth), c.velocity_offset, ids)
 
 
 def double_shear_layer(cfg, rows=None):
@@ -183,22 +187,14 @@ def sound_wave(cfg, rows=None):
     n = c.n
     dx = 1.0 / n
     rng = np.random.default_rng(c.seed)
-    planar = c.dimension == 2
-    if planar:
-        x0, ids = planar_lattice((n, c.layers), (dx, dx), rows=rows)
-    else:
-        x0, ids = lattice((n, c.layers, c.layers), (dx, dx, dx), rows=rows)
+    x0, ids, spacing, cell, depth = resolved_lattice(c, (n, c.layers), dx, rows)
     s = np.sin(2.0 * math.pi * x0[:, 0])
     A = c.amplitude
     rho = f.rho_ref * (1.0 + A * s)
     v = np.zeros_like(x0)
     v[:, 0] = f.c_s * A * s
-    if planar:
-        x = jittered(x0, ids, rng, c.jitter, (dx, dx, 0.0))
-        return _finish(x, v, rho, dx * dx, (1.0, c.layers * dx, 1.0), c.velocity_offset, ids)
-    x = jittered(x0, ids, rng, c.jitter, (dx, dx, dx))
-    return _finish(x, v, rho, dx ** 3, (1.0, c.layers * dx, c.layers * dx), c.velocity_offset,
-                   ids)
+    x = jittered(x0, ids, rng, c.jitter, spacing)
+    return _finish(x, v, rho, cell, (1.0, c.layers * dx, depth), c.velocity_offset, ids)
 
 
 def uniform(cfg, rows=None):

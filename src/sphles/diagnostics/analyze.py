@@ -37,7 +37,7 @@ import h5py
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.snapshots import INITIAL_STATE, SnapshotError, read_snapshot, snapshot_dimension
+from ..io.snapshots import INITIAL_STATE, SnapshotError, file_dimension, read_snapshot
 from ..kernels import kernel_dimension, kernel_id
 from .implicit_sfs import implicit_sfs, tau_norm_and_r
 from .slices import AXES, initial_positions, plane_axes, slice_map
@@ -88,12 +88,6 @@ def snapshot_header(path):
         return float(a.get("Time", 0.0)), int(a.get("Step", -1))
 
 
-def file_dimension(path):
-    """The spatial dimension of a snapshot file (``io.snapshots.snapshot_dimension``)."""
-    with h5py.File(path, "r") as h:
-        return snapshot_dimension(h["Header"].attrs, h["PartType0/Coordinates"].shape)
-
-
 def time_tags(times):
     """Tags 't%.2f' (more decimals if needed) that tell distinct times apart; equal times
     share a tag."""
@@ -107,11 +101,11 @@ def time_tags(times):
 
 def config_dimension(config):
     """The spatial dimension of a run's configuration (the parsed TOML of its config.toml):
-    case.dimension, 0 or absent resolved as config.py does (the case's own)."""
-    from ..config import CASE_DIMENSION
+    case.dimension, 0 or absent resolved as config.py does (config.case_dimension)."""
+    from ..config import case_dimension
     case = config.get("case", {}) if isinstance(config.get("case", {}), dict) else {}
-    return int(case.get("dimension", 0)) or CASE_DIMENSION.get(
-        case.get("name", "taylor_green"), 3)
+    return int(case.get("dimension", 0)) or case_dimension(case.get("name", "taylor_green"),
+                                                          case.get("file", ""))
 
 
 @dataclass

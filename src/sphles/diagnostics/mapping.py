@@ -51,13 +51,12 @@ def _cells_for_spacing(box, n, per_cell=1.0, dimension=3):
     """Cells per dimension so that a cell holds about ``per_cell`` particles (one layer of
     cells in 2-D)."""
     box = np.asarray(box, dtype=np.float64)
+    # a planar box is (L_x, L_y, 1): its product is the area
+    w = (per_cell * float(np.prod(box)) / max(n, 1)) ** (1.0 / dimension)
+    nc = np.maximum(1, np.floor(box / w)).astype(np.int64)
     if dimension == 2:
-        w = (per_cell * float(box[0] * box[1]) / max(n, 1)) ** 0.5
-        nc = np.maximum(1, np.floor(box / w)).astype(np.int64)
         nc[2] = 1
-        return nc
-    w = (per_cell * float(np.prod(box)) / max(n, 1)) ** (1.0 / 3.0)
-    return np.maximum(1, np.floor(box / w)).astype(np.int64)
+    return nc
 
 
 @numba.njit(cache=True, inline="always")

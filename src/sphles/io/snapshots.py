@@ -2,9 +2,9 @@
 
 ``Header`` attributes: Time, BoxSize, NumPart_ThisFile, NumPart_Total, NumPart_Total_HighWord,
 MassTable, NumFilesPerSnapshot, Redshift, Flag_DoublePrecision, plus sphles' own
-(BoxLengths for non-cubic boxes, Step, Dimension: the run's spatial dimension).  ``PartType0`` datasets: Coordinates, Velocities,
-Masses, Density, SmoothingLength (the kernel support radius H, as in GIZMO), ParticleIDs,
-Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient:
+(BoxLengths for non-cubic boxes, Step, Dimension: the run's spatial dimension).
+``PartType0`` datasets: Coordinates, Velocities, Masses, Density, SmoothingLength (the kernel
+support radius H, as in GIZMO), ParticleIDs, Pressure, and the sphles fields Acceleration, EddyViscosity, ConditionNumber, VelocityGradient:
 every field of the run's scheme (``scheme.fields``) that names a dataset.  Particles are
 written in ParticleIDs order; a run on several MPI ranks writes the same file (rank 0, in
 gathered chunks: :mod:`sphles.io.gather`).
@@ -108,6 +108,12 @@ def snapshot_dimension(hd, coords_shape):
     if "Dimension" in hd:
         return int(hd["Dimension"])
     return int(coords_shape[1]) if len(coords_shape) == 2 else 3
+
+
+def file_dimension(path):
+    """The spatial dimension of the snapshot file ``path`` (:func:`snapshot_dimension`)."""
+    with h5py.File(path, "r") as h:
+        return snapshot_dimension(h["Header"].attrs, h["PartType0/Coordinates"].shape)
 
 
 def _pad(a, dim):

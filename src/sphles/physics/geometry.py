@@ -34,6 +34,15 @@ def minimum_image(d, box):
 
 
 @physics
+def particle_spacing(vol, kid):
+    """dx_i = V_i^(1/d), d the dimension of kernel id ``kid`` (V_i an area in 2-D): the
+    spacing of the time step and of delta+-SPH's anti-clustering weight."""
+    if kid >= PLANAR:
+        return math.sqrt(vol)
+    return vol ** (1.0 / 3.0)
+
+
+@physics
 def sym3_det(a, b, c, d, e, f):
     """Determinant of the symmetric matrix [[a,b,c],[b,d,e],[c,e,f]]."""
     return a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
@@ -84,6 +93,19 @@ def mls_inverse(E):
 
 
 @physics
+def _planar_inverse(a, b, d):
+    """Inverse (xx, xy, yy) of the symmetric 2x2 matrix [[a, b], [b, d]] and its condition
+    number ||E||_F ||E^-1||_F / 2 (NaN if singular)."""
+    inv = 1.0 / (a * d - b * b)
+    B0 = d * inv
+    B1 = -b * inv
+    B3 = a * inv
+    kappa = (math.sqrt(a * a + d * d + 2.0 * b * b)
+             * math.sqrt(B0 * B0 + B3 * B3 + 2.0 * B1 * B1) / 2.0)
+    return B0, B1, B3, kappa
+
+
+@physics
 def mls_inverse_planar(E):
     """B = E^-1 of the 2x2 block (xx, xy, yy) of E with the safeguard of :func:`mls_inverse`
     in two dimensions: kappa = max(1, ||E||_F ||E^-1||_F / 2), eps = 1.05 tr(E) / (2 1e4);
@@ -91,28 +113,16 @@ def mls_inverse_planar(E):
     a = E[0]
     b = E[1]
     d = E[3]
-    eps = 0.0
-    kappa = math.inf
-    B0 = math.nan
-    B1 = math.nan
-    B3 = math.nan
-    for it in range(201):
-        ar = a + eps
-        dr = d + eps
-        det = ar * dr - b * b
-        inv = 1.0 / det
-        B0 = dr * inv
-        B1 = -b * inv
-        B3 = ar * inv
-        kappa = (math.sqrt(ar * ar + dr * dr + 2.0 * b * b)
-                 * math.sqrt(B0 * B0 + B3 * B3 + 2.0 * B1 * B1) / 2.0)
-        if math.isfinite(kappa) and (kappa < KAPPA_MAX or (it == 0 and kappa <= KAPPA_MAX)):
-            break
-        if it == 0:
-            eps = 1.05 * (a + d) / (2.0 * KAPPA_MAX)
-            if not (eps > 0.0):
-                eps = 1.0e-300 + abs(a + d) + math.sqrt(a * a + d * d + 2.0 * b * b)
-        else:
+    B0, B1, B3, kappa = _planar_inverse(a, b, d)
+    if not (math.isfinite(kappa) and kappa <= KAPPA_MAX):
+        tr = a + d
+        eps = 1.05 * tr / (2.0 * KAPPA_MAX)
+        if not (eps > 0.0):
+            eps = 1.0e-300 + abs(tr) + math.sqrt(a * a + d * d + 2.0 * b * b)
+        for _ in range(200):
+            B0, B1, B3, kappa = _planar_inverse(a + eps, b, d + eps)
+            if math.isfinite(kappa) and kappa < KAPPA_MAX:
+                break
             eps *= 1.2
     return (B0, B1, 0.0, B3, 0.0, 0.0), max(1.0, kappa)
 

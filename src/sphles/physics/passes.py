@@ -17,9 +17,8 @@ import math
 import numpy as np
 
 from ..jit import physics
-from ..kernels import PLANAR
 from .eos import barotropic_internal_energy
-from .geometry import minimum_image
+from .geometry import minimum_image, particle_spacing
 
 
 # -- array access (shared by all backends) ---------------------------------------------------
@@ -72,14 +71,6 @@ def filter_width(H, f):
 
 
 # -- time step (docs/method.md section 6) --------------------------------------------------
-@physics
-def particle_spacing(vol, kid):
-    """dx_i = V_i^(1/d), d the dimension of kernel id ``kid`` (V_i an area in 2-D)."""
-    if kid >= PLANAR:
-        return math.sqrt(vol)
-    return vol ** (1.0 / 3.0)
-
-
 @physics
 def signal_velocity(dx, dy, dz, rinv, dvx, dvy, dvz, c_sum):
     """v_sig,ij = c_i + c_j - min(0, v_ij . x_ij / r) with v_ij = v_j - v_i and c_sum =

@@ -7,7 +7,8 @@ mass over the moving faces are in :mod:`sphles.schemes.wcmfm.mitigation`.
 import math
 
 from ..jit import physics
-from ..kernels import PLANAR, kernel_w_inv
+from ..kernels import kernel_w_inv
+from .geometry import particle_spacing
 
 #: anti-clustering constants of delta+-SPH (Sun et al. 2017)
 DELTA_PLUS_R = 0.2
@@ -16,11 +17,9 @@ DELTA_PLUS_N = 4
 
 @physics
 def shift_reference_weight_inv(kid, vol, hinv):
-    """1 / W(dx_i, H_i), dx_i = V_i^(1/d) (the particle spacing of delta+-SPH)."""
-    if kid >= PLANAR:
-        w = kernel_w_inv(kid, math.sqrt(vol), hinv)
-    else:
-        w = kernel_w_inv(kid, vol ** (1.0 / 3.0), hinv)
+    """1 / W(dx_i, H_i), dx_i = V_i^(1/d) (the particle spacing of delta+-SPH,
+    physics.geometry.particle_spacing)."""
+    w = kernel_w_inv(kid, particle_spacing(vol, kid), hinv)
     if w > 0.0:
         return 1.0 / w
     return 0.0

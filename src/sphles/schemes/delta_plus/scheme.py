@@ -18,9 +18,9 @@ from ...physics.passes import advance_update, copy_update
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
                     PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
                     lattice_smoothing_length)
-from .passes import (OPERATORS, VISCOUS_K_2D, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS, rates_finish,
-                     rates_init, rates_pair, renormalisation_finish, renormalisation_init,
-                     renormalisation_pair, volumes_update)
+from .passes import (OPERATORS, VISCOUS_K_2D, VISCOUS_K_3D, VISCOUS_OPERATORS, VISCOUS_STRESS,
+                     rates_finish, rates_init, rates_pair, renormalisation_finish,
+                     renormalisation_init, renormalisation_pair, volumes_update)
 
 FIELDS = (
     POSITION,
@@ -118,7 +118,8 @@ def make_params(cfg, sfs_model) -> DeltaPlusParams:
     op = VISCOUS_OPERATORS["monaghan_cleary" if sc.viscous_operator == "auto"
                            else sc.viscous_operator]
     return DeltaPlusParams(
-        kid=kernel_id(sc.kernel, cfg.case.dimension), rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref),
+        kid=kernel_id(sc.kernel, cfg.case.dimension), rho_ref=float(fl.rho_ref),
+        p_ref=float(fl.p_ref),
         c_s=float(fl.c_s), gamma=float(fl.gamma), eta=float(fl.eta), courant=float(sc.courant),
         filter_width=float(cfg.sfs.filter_width), sfs_constant=float(constant),
         delta=float(delta), viscous_k=0.0 if op == VISCOUS_STRESS else (

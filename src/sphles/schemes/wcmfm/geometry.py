@@ -9,8 +9,7 @@ A_ij = V_i W(r_ij, H_i) B_i x_ij + V_j W(r_ij, H_j) B_j x_ij  (Hopkins 2015, eq.
 import math
 
 from ...jit import physics
-from ...kernels import kernel_w_dw_inv
-from ...kernels import PLANAR
+from ...kernels import PLANAR, kernel_w_dw_inv
 from ...physics.geometry import FOUR_PI_3, sym3_apply
 
 

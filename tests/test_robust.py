@@ -249,3 +249,27 @@ def test_snapshot_pressure_is_the_runs_eos(tmp_path, gamma):
     B = fl.rho_ref * fl.c_s ** 2 / gamma
     expected = fl.p_ref + B * ((rho / fl.rho_ref) ** gamma - 1.0)
     np.testing.assert_allclose(d["Pressure"], expected, rtol=1e-12, atol=0)
+
+
+def test_fixed_time_step(tmp_path, capsys):
+    """run.dt_fixed: every step is the given dt (the last one shortened to land on t_end);
+    a fixed step over the stable one is warned about once and counted."""
+    rc, so, _ = _cli(["run", "--set", "run.t_end=1.0", "--set", "run.max_steps=1",
+                      "-o", str(tmp_path / "cfl")] + SMALL, capsys)
+    assert rc == 0
+    t = read_series(tmp_path / "cfl" / "series.csv")["t"]
+    stable = float(t[1] - t[0])
+    fixed, t_end = 0.37 * stable, 2.2 * stable
+    rc, so, _ = _cli(["run", "--set", f"run.t_end={t_end!r}", "--set",
+                      f"run.dt_fixed={fixed!r}", "-o", str(tmp_path / "fixed")] + SMALL, capsys)
+    assert rc == 0 and "warning" not in so and "exceeded" not in so
+    steps = np.diff(read_series(tmp_path / "fixed" / "series.csv")["t"])
+    assert len(steps) == 6           # five of 0.37 and the rest of 2.2 in one
+    np.testing.assert_allclose(steps[:-1], fixed, rtol=1e-12)
+    np.testing.assert_allclose(steps[-1], t_end - 5 * fixed, rtol=1e-9)
+    rc, so, _ = _cli(["run", "--set", "run.t_end=1.0", "--set",
+                      f"run.dt_fixed={1.3 * stable!r}", "--set", "run.max_steps=3",
+                      "-o", str(tmp_path / "over")] + SMALL, capsys)
+    assert rc == 0
+    assert so.count("warning: run.dt_fixed") == 1, so
+    assert "3 of 3 steps" in so and "exceeded the stable step" in so, so

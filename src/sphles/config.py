@@ -348,6 +348,12 @@ SCHEMA: dict[str, dict[str, Option]] = {
         "pressure_band": Option(list, [], "stop the run if a pressure leaves [low, high] "
                                 "(empty: no check)",
                                 check=lambda v: None if not v else _band(v)),
+        "dt_fixed": Option(float, 0.0, "a fixed time step for every step (0: the stable "
+                           "step of scheme.courant, recomputed each step); the last step "
+                           "before an output time or t_end is shortened to land on it; a step "
+                           "longer than the stable one is warned about once and counted, not "
+                           "refused (to run at another code's step, e.g. GIZMO's 10/1024: "
+                           "docs/gizmo_parity.md)", lo=0.0),
         "dt_collapse": Option(float, 1e-6, "stop the run if dt falls below this fraction of "
                               "the initial dt", lo=0.0, hi=1.0),
     },

@@ -161,11 +161,13 @@ class Runner:
             self.series.prev = rs["series_prev"]
             self.series.pending = rs["series_pending"]
         self.t_snap_done = rs.get("t_snap_done", -math.inf)
+        self.steps_over_stable = rs.get("steps_over_stable", 0)   # run.dt_fixed > stable dt
         self._signal = None
 
     def state(self):
         return {"snap_index": self.snap_index, "t_snap_done": self.t_snap_done,
-                "dt0": self.dt0, "series_prev": self.series.prev,
+                "dt0": self.dt0, "steps_over_stable": self.steps_over_stable,
+                "series_prev": self.series.prev,
                 "series_pending": self.series.pending}
 
     def checkpoint(self):
@@ -211,7 +213,7 @@ class Runner:
                     write_snapshot(self.out / INITIAL_STATE, sim)
             while sim.t < t_end * (1.0 - 1e-12):
                 target = min([t_end] + self.snaps)
-                dt = sim.dt
+                dt = self._step_size()
                 left = target - sim.t
                 if dt >= left:
                     dt = left                 # land exactly on the output time
@@ -256,7 +258,25 @@ class Runner:
         self.series.close()
         self._write_snapshot()
         progress.update(force=True)
+        if self.steps_over_stable:
+            self.stream.write(f"sphles: {self.steps_over_stable} of {sim.step_count} steps "
+                              f"at run.dt_fixed = {cfg.run.dt_fixed:g} exceeded the stable "
+                              f"step\n")
         return sim
+
+    def _step_size(self):
+        """run.dt_fixed, or the stable step sim.dt (0: none fixed).  A fixed step over the
+        stable one is counted and warned about at its first occurrence."""
+        fixed, stable = self.cfg.run.dt_fixed, self.sim.dt
+        if fixed <= 0.0:
+            return stable
+        if fixed > stable * (1.0 + 1e-12):
+            if self.steps_over_stable == 0:
+                self.stream.write(f"sphles: warning: run.dt_fixed = {fixed:g} exceeds the "
+                                  f"stable step {stable:.6g} at t = {self.sim.t:.6g}; "
+                                  f"continuing (such steps are counted)\n")
+            self.steps_over_stable += 1
+        return fixed
 
 
 def run(cfg: Config, output_dir=None, stream=None, sim: Simulation | None = None,

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sphles import Simulation
+from sphles.config import ConfigError
 from sphles.physics.geometry import FOUR_PI_3, mls_inverse
 from sphles.schemes.wcmfm.geometry import face_area, pair_face_area
 from sphles.physics.passes import separation
@@ -22,6 +23,18 @@ def test_smoothing_length_hits_n_ngb_on_jittered_lattice(cfg_factory):
     tol = max(0.05, 100 / 640)
     assert np.max(np.abs(_neff(sim) - 100)) <= tol
     assert np.std(sim.state.H) > 0  # disorder really changes H
+
+
+def test_h_tolerance_option_sets_the_solve_tolerance(cfg_factory):
+    """scheme.h_tolerance: the H solve meets |N_eff - N_ngb| <= the given tolerance; at the
+    default (0.2 at 128) the same disorder leaves errors well above 0.002."""
+    default = _sim(cfg_factory, "case.n=12", "case.jitter=0.6")
+    tight = _sim(cfg_factory, "case.n=12", "case.jitter=0.6", "scheme.h_tolerance=0.002")
+    assert tight.params.h_tol == 0.002 and default.params.h_tol == 0.2
+    assert np.max(np.abs(_neff(tight) - 128)) <= 0.002
+    assert np.max(np.abs(_neff(default) - 128)) > 0.01
+    with pytest.raises(ConfigError, match="h_tolerance"):
+        cfg_factory("scheme.method=\"delta_plus_sph\"", "scheme.h_tolerance=0.1")
 
 
 def test_smoothing_length_on_32_cubed_lattice(cfg_factory):

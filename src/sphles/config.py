@@ -159,6 +159,11 @@ SCHEMA: dict[str, dict[str, Option]] = {
                         "grows with resolution, docs/notebook/planar.md); allowed range "
                         "depends on the kernel and the dimension",
                         lo=0, hi=2000),
+        "h_tolerance": Option(float, 0.0, "wcmfm: tolerance of the H solve on |N_eff - "
+                              "N_ngb| (GIZMO's MaxNumNgbDeviation); an H that meets it is "
+                              "kept from the last step; 0 = max(0.05, N_ngb/640), 0.2 at "
+                              "N_ngb = 128 (the paper's); delta_plus_sph keeps H fixed and "
+                              "takes 0 only", lo=0.0, hi=10.0),
         "courant": Option(float, 0.4, "Courant factor C of the time step", lo=0.0, hi=1.0,
                           lo_open=True),
         "slope_limiter_tolerance": Option(int, 1, "0 = most conservative, 1 = default, "
@@ -548,6 +553,9 @@ def _cross_checks(cfg: Config):
     from .sfs import get_model, load_plugin, model_names
     sc = cfg.scheme
     if sc.method == "delta_plus_sph":
+        if sc.h_tolerance != 0:
+            raise ConfigError(f"scheme.h_tolerance = {sc.h_tolerance:g}: delta_plus_sph keeps "
+                              "H fixed (it has no H solve); leave it at 0")
         if sc.shifting not in ("auto", "none", "delta_plus"):
             raise ConfigError(f"scheme.shifting = {sc.shifting!r}: delta_plus_sph takes "
                               "'auto', 'none' or 'delta_plus'")

@@ -154,7 +154,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
     delta = max(0.0, float(sc.density_diffusion))
     return SchemeParams(
         kid=kernel_id(sc.kernel, cfg.case.dimension), n_ngb=n_ngb,
-        h_tol=max(0.05, n_ngb / 640.0),
+        h_tol=float(sc.h_tolerance) if sc.h_tolerance > 0 else max(0.05, n_ngb / 640.0),
         alpha_factor=alpha_factor, s_v=s_v, s_p=s_v, psi1=psi1, psi2=psi2,
         p_cap_factor=100.0 if sc.slope_limiter_tolerance == 2 else 1.0,
         rho_ref=float(fl.rho_ref), p_ref=float(fl.p_ref), c_s=float(fl.c_s), eta=float(fl.eta),

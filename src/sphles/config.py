@@ -171,6 +171,15 @@ SCHEMA: dict[str, dict[str, Option]] = {
                                           choices=(0, 1, 2)),
         "riemann": Option(str, "hllc", "interface solver: HLLC or Kurganov-Tadmor",
                           choices=("hllc", "kt")),
+        "star_pressure": Option(str, "sphles", "wcmfm, Lagrangian HLLC: how the face's star "
+                                "pressure p* is found: sphles (HLLC with the larger particle "
+                                "sound speed, kept up to 1.4 p_max, p_max = 1.1 max(p + rho "
+                                "w^2) of the approach speed w) or gizmo (GIZMO's: the face "
+                                "states' sound speeds, and an HLLC p* above p_max replaced by "
+                                "the Roe-bounded HLLC p*, then the linearised p*, each kept if "
+                                "<= p_max, else the exact barotropic p*; docs/method.md "
+                                "section 4, docs/gizmo_parity.md); above 1.4 p_max both retry "
+                                "with the particle states", choices=("sphles", "gizmo")),
         "frame": Option(str, "lagrangian", "particles move with the flow (lagrangian) or "
                         "stay fixed (eulerian)", choices=("lagrangian", "eulerian")),
         "viscosity_average": Option(str, "harmonic", "face combination of the particles' "
@@ -553,6 +562,9 @@ def _cross_checks(cfg: Config):
     from .sfs import get_model, load_plugin, model_names
     sc = cfg.scheme
     if sc.method == "delta_plus_sph":
+        if sc.star_pressure != "sphles":
+            raise ConfigError(f"scheme.star_pressure = {sc.star_pressure!r}: "
+                              "delta_plus_sph solves no Riemann problem; leave it 'sphles'")
         if sc.h_tolerance != 0:
             raise ConfigError(f"scheme.h_tolerance = {sc.h_tolerance:g}: delta_plus_sph keeps "
                               "H fixed (it has no H solve); leave it at 0")

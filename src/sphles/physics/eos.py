@@ -60,3 +60,13 @@ def barotropic_internal_energy(rho, rho_ref, p_ref, c_s, gamma):
     g1 = gamma - 1.0
     return ((p_ref - B) * (1.0 / rho_ref - 1.0 / rho)
             + (B / rho_ref) * math.expm1(g1 * math.log(x)) / g1)
+
+
+@physics
+def state_sound_speed(p, rho, rho_ref, p_ref, c_s, gamma):
+    """c = sqrt(gamma (p - p_0)/rho), p_0 = p_ref - rho_ref c_s^2 / gamma, of a (p, rho) pair
+    that need not lie on the EOS (a face state reconstructed from separate gradients of p and
+    rho); on the EOS it is :func:`sound_speed` for both forms, and for the polytrope
+    (p_0 = 0) it is the ideal gas's sqrt(gamma p/rho), as GIZMO takes it from its face states
+    (docs/gizmo_parity.md).  Zero where p < p_0."""
+    return math.sqrt(max(gamma * (p - p_ref) / rho + c_s * c_s * rho_ref / rho, 0.0))

@@ -16,7 +16,8 @@ from ...jit import physics
 from ...kernels import kernel_w_dw_inv
 from .geometry import FCE_LEAKY_FACE, face_area
 from .gradients import pairwise_limit
-from .riemann import (hllc_lab_flux, interface_pressure, kt_lab_flux, kt_momentum_flux,
+from .riemann import (STAR_PRESSURE_GIZMO, hllc_lab_flux, interface_pressure,
+                      interface_pressure_gizmo, kt_lab_flux, kt_momentum_flux,
                       pressure_cap, scaled_jump_velocities, upwind_factor)
 from .viscosity import (VISC_GIZMO, VISC_GIZMO_LAB, face_viscosity, gizmo_viscous_face_force,
                         lab_frame_cap, viscous_face_force)
@@ -146,10 +147,14 @@ def pair_flux(dx, dy, dz, r, rinv, Pa, Ba, gra, gpa, Ja, sfs_a, Pb, Bb, grb, gpb
         if not math.isfinite(pstar):
             # HLLC, and the fallback of a non-finite KT flux
             g = 0.0
-            pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
-                                       rhoa, dvn, pa, rhob, -dvn, pb, c_s,
-                                       _pressure_cap(Pa, Pb, dx, dy, dz, rinv, nx, ny, nz,
-                                                     prm.p_cap_factor))
+            p_max = _pressure_cap(Pa, Pb, dx, dy, dz, rinv, nx, ny, nz, prm.p_cap_factor)
+            if prm.star_pressure == STAR_PRESSURE_GIZMO:
+                pstar = interface_pressure_gizmo(rho_L, vL, p_L, rho_R, vR, p_R,
+                                                 rhoa, dvn, pa, rhob, -dvn, pb, p_max,
+                                                 prm.rho_ref, prm.p_ref, prm.c_s, prm.gamma)
+            else:
+                pstar = interface_pressure(rho_L, vL, p_L, rho_R, vR, p_R,
+                                           rhoa, dvn, pa, rhob, -dvn, pb, c_s, p_max)
         Fx = -(pstar - prm.p_offset) * Ax
         Fy = -(pstar - prm.p_offset) * Ay
         Fz = -(pstar - prm.p_offset) * Az

@@ -8,6 +8,7 @@ form (flux.pair_flux; docs/method.md section 0).
 import math
 
 from ...jit import physics
+from ...physics.eos import barotropic_density, sound_speed, state_sound_speed
 
 
 @physics
@@ -190,3 +191,154 @@ def kt_lab_flux(rho_L, vx_L, vy_L, vz_L, p_L, rho_R, vx_R, vy_R, vz_R, p_R, nx, 
     fy = 0.5 * (mL * vy_L + p_L * ny + mR * vy_R + p_R * ny) - 0.5 * S * (rho_R * vy_R - rho_L * vy_L)
     fz = 0.5 * (mL * vz_L + p_L * nz + mR * vz_R + p_R * nz) - 0.5 * S * (rho_R * vz_R - rho_L * vz_L)
     return fm, fx, fy, fz
+
+
+# -- GIZMO's star pressure (scheme.star_pressure = "gizmo") -----------------------------------
+#: scheme.star_pressure: sphles' (interface_pressure) or GIZMO's (interface_pressure_gizmo)
+STAR_PRESSURE_IDS = {"sphles": 0, "gizmo": 1}
+STAR_PRESSURE_GIZMO = 1
+#: iterations of the exact solver's bracketed secant (Illinois) search
+EXACT_ITERATIONS = 60
+
+
+@physics
+def roe_hllc_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R):
+    """HLLC p* with wave speeds bounded by the Roe (sqrt(rho)-weighted) averages v~, c~
+    (Roe 1981; Einfeldt 1988; Toro 2009, section 10.5): S_L = min(v_L - c_L, v~ - c~),
+    S_R = max(v_R + c_R, v~ + c~), S* the HLLC contact speed and
+    p* = p_L + rho_L (v_L - S_L)(v_L - S*).  c~ is the weighted mean of c_L and c_R (GIZMO
+    takes it from the Roe enthalpy of an ideal gas: the same to O((gamma - 1) dv^2))."""
+    wL = math.sqrt(rho_L)
+    wR = math.sqrt(rho_R)
+    v = (wL * v_L + wR * v_R) / (wL + wR)
+    c = (wL * c_L + wR * c_R) / (wL + wR)
+    S_L = min(v_L - c_L, v - c)
+    S_R = max(v_R + c_R, v + c)
+    a = rho_L * (S_L - v_L)
+    b = rho_R * (S_R - v_R)
+    s_star = (p_R - p_L + a * v_L - b * v_R) / (a - b)
+    return p_L + rho_L * (v_L - S_L) * (v_L - s_star)
+
+
+@physics
+def linearised_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R):
+    """The primitive-variable (acoustic) star pressure
+    p* = (p_L + p_R)/2 + (v_L - v_R)(rho_L + rho_R)(c_L + c_R)/8 (Toro 2009, eq. 9.20)."""
+    return 0.5 * (p_L + p_R) + 0.125 * (v_L - v_R) * (rho_L + rho_R) * (c_L + c_R)
+
+
+@physics
+def _velocity_change(p, rho_K, p_K, c_K, rho_ref, p_ref, c_s, gamma):
+    """f_K(p) of the barotropic Riemann problem: the velocity jump across side K's wave to
+    the star pressure p.  Shock (p > p_K; mass and momentum conserved, Rankine-Hugoniot):
+    sqrt((p - p_K)(rho - rho_K)/(rho rho_K)); rarefaction: the Riemann invariant
+    int_rho_K^rho c/rho' drho' = c_s ln(rho/rho_K) (gamma = 1) or 2 (c - c_K)/(gamma - 1);
+    rho = rho(p) of the EOS (physics/eos.py)."""
+    rho = barotropic_density(p, rho_ref, p_ref, c_s, gamma)
+    if not (rho > 0.0):
+        return -1e300
+    if p > p_K:
+        return math.sqrt((p - p_K) * (rho - rho_K) / (rho * rho_K))
+    if gamma == 1.0:
+        return c_s * math.log(rho / rho_K)
+    return 2.0 * (sound_speed(rho, rho_ref, c_s, gamma) - c_K) / (gamma - 1.0)
+
+
+@physics
+def exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_ref, p_ref,
+                              c_s, gamma):
+    """Star pressure of the exact Riemann problem of the barotropic EOS: the root of
+    f_L(p) + f_R(p) + v_R - v_L = 0 (Toro 2009, section 4.2, with the barotropic wave
+    curves of :func:`_velocity_change`), by a bracketed secant (Illinois) search.  GIZMO's
+    exact solver is the ideal gas's, whose shock curve differs at third order in the
+    shock strength (4e-7 of p* at the faces of docs/gizmo_parity.md); 0 where the two
+    rarefactions leave a vacuum."""
+    dv = v_R - v_L
+    lo = 1e-12 * (p_L + p_R)
+    f_lo = (_velocity_change(lo, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
+            + _velocity_change(lo, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+    if f_lo >= 0.0:
+        return 0.0
+    hi = max(p_L, p_R, linearised_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R))
+    f_hi = -1.0
+    for _ in range(200):
+        f_hi = (_velocity_change(hi, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
+                + _velocity_change(hi, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+        if f_hi > 0.0:
+            break
+        lo, f_lo = hi, f_hi
+        hi = 2.0 * hi
+    if not (f_hi > 0.0):
+        return math.nan
+    side = 0
+    p = hi
+    for _ in range(EXACT_ITERATIONS):
+        p = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        f = (_velocity_change(p, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
+             + _velocity_change(p, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+        if f > 0.0:
+            hi, f_hi = p, f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        else:
+            lo, f_lo = p, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        if hi - lo <= 1e-15 * hi:
+            break
+    return p
+
+
+@physics
+def bounded_star_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, p_max, rho_ref, p_ref, c_s, gamma):
+    """GIZMO's chain for one set of face states, with the face states' own sound speeds
+    c_L, c_R (:func:`physics.eos.state_sound_speed`: GIZMO's sqrt(gamma p/rho) for its
+    polytrope; the face's p and rho come from separately limited gradients, so they can
+    lie off the EOS): the HLLC p* with c = max(c_L, c_R) if finite and in [0, p_max]; else
+    the Roe-bounded HLLC p*, then the linearised p*, each accepted in [0, p_max]; else the
+    exact barotropic p* (:func:`exact_barotropic_pressure`).  NaN if every stage fails
+    (the caller's retry)."""
+    c_L = state_sound_speed(p_L, rho_L, rho_ref, p_ref, c_s, gamma)
+    c_R = state_sound_speed(p_R, rho_R, rho_ref, p_ref, c_s, gamma)
+    p = hllc_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, max(c_L, c_R))
+    if p >= 0.0 and p <= p_max and math.isfinite(p):
+        return p
+    p = roe_hllc_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R)
+    if p >= 0.0 and p <= p_max and math.isfinite(p):
+        return p
+    p = linearised_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R)
+    if p >= 0.0 and p <= p_max and math.isfinite(p):
+        return p
+    p = exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_ref, p_ref,
+                                  c_s, gamma)
+    if p >= 0.0 and math.isfinite(p):
+        return p
+    return math.nan
+
+
+@physics
+def interface_pressure_gizmo(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j,
+                             vj_n, p_j, p_max, rho_ref, p_ref, c_s, gamma):
+    """p* as GIZMO finds it (scheme.star_pressure = "gizmo"; GIZMO's Riemann_solver and
+    the retries of its MFM face, docs/gizmo_parity.md): :func:`bounded_star_pressure` of
+    the reconstructed states, accepted in [0, P_CAP_RETRY p_max]; else that of the
+    first-order (particle) states with the bound P_CAP_RETRY p_max, accepted if >= 0; else
+    the p* without the velocity jump, as :func:`interface_pressure`.  It differs from
+    :func:`interface_pressure` by the face states' sound speeds (for the linear EOS none)
+    and where the HLLC p* exceeds p_max."""
+    p = bounded_star_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, p_max, rho_ref, p_ref, c_s,
+                              gamma)
+    if p >= 0.0 and p <= P_CAP_RETRY * p_max and math.isfinite(p):
+        return p
+    p = bounded_star_pressure(rho_i, vi_n, p_i, rho_j, vj_n, p_j, P_CAP_RETRY * p_max,
+                              rho_ref, p_ref, c_s, gamma)
+    if p >= 0.0 and math.isfinite(p):
+        return p
+    s = rho_i + rho_j
+    if s > 0.0:
+        p = (p_i * rho_j + p_j * rho_i) / s
+        if math.isfinite(p):
+            return max(p, 0.0)
+    return 0.0

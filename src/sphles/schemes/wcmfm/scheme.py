@@ -14,7 +14,7 @@ from .flux import FRAME_EULERIAN, FRAME_IDS, RIEMANN_IDS
 from .gradients import LIMITER_CONSTANTS
 from .mitigation import (SHIFT_CLOSURE, SHIFT_COEFFICIENTS, SHIFT_LAWS, SHIFT_NONE,
                          SHIFT_REMAPS, diffusion_eigenvalue)
-from .riemann import UPWIND_SWITCHES
+from .riemann import STAR_PRESSURE_IDS, UPWIND_SWITCHES
 from .viscosity import VISCOSITY_AVERAGES, VISCOUS_LIMITERS
 from ..base import (ACCELERATION, EDDY_VISCOSITY, IDS, INTEGRATOR_PASSES, POSITION,
                     PREDICTED_VELOCITY, SHIFT, SIGNAL_VELOCITY, VELOCITY, Field,
@@ -132,12 +132,14 @@ class SchemeParams(NamedTuple):
     density_diffusion: float = 0.0  # delta of the density-diffusion mass exchange (0: off)
     dt_diffusion: float = 0.0  # Lambda delta of the time step (passes.particle_timestep; 0: off)
     velocity_sign: int = 0   # 1: sign-preserving face velocities (velocity_reconstruction gizmo)
+    star_pressure: int = 0   # riemann.STAR_PRESSURE_IDS (1: GIZMO's face sound speeds and chain)
 
 
 #: The fields of SchemeParams that select code paths of the pair functions; the backends
 #: compile the density, gradient and force loops with them as constants, so that a run's
 #: loops hold its configuration's branches only (jit.source_variant).
-SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode", "gamma", "velocity_sign")
+SWITCHES = ("kid", "frame", "riemann", "visc_limit", "visc_mode", "gamma", "velocity_sign",
+            "star_pressure")
 
 
 def make_params(cfg, sfs_model) -> SchemeParams:
@@ -172,6 +174,7 @@ def make_params(cfg, sfs_model) -> SchemeParams:
         shift_remap=SHIFT_REMAPS[sc.shifting_remap],
         density_diffusion=delta,
         velocity_sign=int(sc.velocity_reconstruction == "gizmo"),
+        star_pressure=STAR_PRESSURE_IDS[sc.star_pressure],
         # the Eulerian frame's kick-kick on m needs it (docs/noise_mitigation.md); the
         # Lagrangian and ALE frames are stable at C with the exchange (measured there)
         dt_diffusion=(delta * diffusion_eigenvalue(

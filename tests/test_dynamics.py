@@ -50,7 +50,9 @@ def test_pair_forces_sum_to_zero(cfg_factory):
 
 
 @pytest.mark.parametrize("upwind", [(), ("scheme.upwind_scale=0.3",),
-                                    ("scheme.upwind_scale=0.3", 'scheme.upwind_switch="jump"')])
+                                    ("scheme.upwind_scale=0.3", 'scheme.upwind_switch="jump"'),
+                                    ('scheme.star_pressure="gizmo"', "fluid.gamma=1.001",
+                                     "fluid.p_ref=24.975024975024975")])
 def test_galilean_invariance_lagrangian(cfg_factory, upwind):
     """A uniform velocity added to the TGV leaves the comoving flow unchanged (to
     round-off, amplified only mildly over a few steps), also with the low-Mach options."""

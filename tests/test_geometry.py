@@ -35,6 +35,8 @@ def test_h_tolerance_option_sets_the_solve_tolerance(cfg_factory):
     assert np.max(np.abs(_neff(default) - 128)) > 0.01
     with pytest.raises(ConfigError, match="h_tolerance"):
         cfg_factory("scheme.method=\"delta_plus_sph\"", "scheme.h_tolerance=0.1")
+    with pytest.raises(ConfigError, match="star_pressure"):
+        cfg_factory("scheme.method=\"delta_plus_sph\"", 'scheme.star_pressure="gizmo"')
 
 
 def test_smoothing_length_on_32_cubed_lattice(cfg_factory):

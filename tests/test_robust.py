@@ -34,7 +34,7 @@ BAD_OVERRIDES = [
     "case.velocity_offset=[1.0]", "run.threads=-1", "case.name=\"vortex\"",
     "case.name=\"snapshot\"", "scheme.viscous_limiter=1", "run.series_interval=0",
     "case=1", "run.t_end=[1, 2]", "sfs.plugin=\"no_such_module_xyz\"",
-    "run.dt_fixed=-0.01", "scheme.h_tolerance=-1",
+    "run.dt_fixed=-0.01", "scheme.h_tolerance=-1", "scheme.star_pressure=\"exact\"",
 ]
 
 

@@ -251,8 +251,8 @@ def exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_re
     f_L(p) + f_R(p) + v_R - v_L = 0 (Toro 2009, section 4.2, with the barotropic wave
     curves of :func:`_velocity_change`), by a bracketed secant (Illinois) search.  GIZMO's
     exact solver is the ideal gas's, whose shock curve differs at third order in the
-    shock strength (4e-7 of p* at the faces of docs/gizmo_parity.md); 0 where the two
-    rarefactions leave a vacuum."""
+    shock strength (4e-7 of p* at the faces of docs/gizmo_parity.md).  The search is over
+    p > 0, as GIZMO's: 0 where the star pressure would be negative or a vacuum."""
     dv = v_R - v_L
     lo = 1e-12 * (p_L + p_R)
     f_lo = (_velocity_change(lo, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)

@@ -119,12 +119,12 @@ def pressure_cap(rho_a, p_a, rho_b, p_b, dvx, dvy, dvz, ex, ey, ez, nx, ny, nz, 
 @physics
 def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j, vj_n, p_j, c,
                        p_max):
-    """HLLC p* with GIZMO's safeguards: the p* of the reconstructed states is accepted if
-    finite and in [0, P_CAP_RETRY p_max] (GIZMO sends a p* above p_max to its exact solver,
-    which for these weak waves agrees with HLLC, and keeps the result up to P_CAP_RETRY
-    p_max); else the HLLC p* of the first-order (particle) states if finite and >= 0; else
-    the p* with the velocity jump ignored, (p_i rho_j + p_j rho_i)/(rho_i + rho_j), clipped
-    at zero.  Never returns NaN for finite input."""
+    """HLLC p* with GIZMO's bound (sphles' default, scheme.star_pressure = "sphles"): the p*
+    of the reconstructed states is accepted if finite and in [0, P_CAP_RETRY p_max] (GIZMO
+    replaces a p* above p_max by its chain, :func:`interface_pressure_gizmo`, 1-7 % lower
+    at its own faces); else the HLLC p* of the first-order (particle) states if finite
+    and >= 0; else the p* with the velocity jump ignored, (p_i rho_j + p_j rho_i)/(rho_i +
+    rho_j), clipped at zero.  Never returns NaN for finite input."""
     p = hllc_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, c)
     if p >= 0.0 and p <= P_CAP_RETRY * p_max and math.isfinite(p):
         return p

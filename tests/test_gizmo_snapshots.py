@@ -152,3 +152,27 @@ def test_lab_frame_cap_bounds_the_face_energy_flux():
     assert lab_frame_cap(*F, *u, m, m, 0.0) == F
     small = tuple(1e-6 * f for f in F)
     assert lab_frame_cap(*small, *u, m, m, dt_inv) == small
+
+
+GIZMO_BEHAVIOURS = ["fluid.p_ref=24.975024975024975", "fluid.gamma=1.001",
+                    "scheme.velocity_reconstruction=gizmo", "scheme.viscous_limiter=gizmo_lab"]
+
+
+def test_star_pressure_gizmo_matches_gizmos_accelerations_on_its_own_t1_state():
+    """GIZMO's whole state at its force evaluation at t = 1.005859375 and the one before
+    (Re = 100 jittered start, viscosity off, every step 10/1024: tests/data
+    gizmo_eq1024_inv_t1_*.hdf5, docs/gizmo_parity.md): with GIZMO's three behaviours and
+    scheme.star_pressure = gizmo, sphles' accelerations equal GIZMO's to 1e-5 of the rms
+    at the 99th percentile and 3e-4 at most (measured 4.3e-7 median, 3.5e-6, 1.0e-4).
+    With sphles' own star pressure the 128 particles at faces whose HLLC p* exceeds GIZMO's
+    bound differ by up to 0.99 of the rms (measured; docs/gizmo_parity.md)."""
+    G = _cmp()
+    cur = os.path.join(DATA, "gizmo_eq1024_inv_t1_001.hdf5")
+    prev = os.path.join(DATA, "gizmo_eq1024_inv_t1_000.hdf5")
+    info = {}
+    res = G.compare(cur, GIZMO_BEHAVIOURS + ["fluid.eta=0", "scheme.star_pressure=gizmo",
+                                             "run.threads=1"], BASE, previous=prev, info=info)
+    assert info["active"] == 13824 and info["exact_v"] == 13824
+    assert res["Density"]["max"] < 1e-14
+    a = res["Acceleration"]
+    assert a["median"] < 2e-6 and a["p99"] < 1e-5 and a["max"] < 3e-4, a

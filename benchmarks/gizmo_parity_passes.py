@@ -42,6 +42,33 @@ CONFIGS = (("paper configuration (p_ref 25, linear EOS)", PAPER),
                                                      "scheme.viscous_limiter=gizmo_lab"]))
 
 
+#: GIZMO's star pressure on top of its three behaviours (docs/gizmo_parity.md)
+STAR = CONFIGS[3][1] + ["scheme.star_pressure=gizmo"]
+
+
+def case_pairs(pairs, configs=(("GIZMO's three behaviours", CONFIGS[3][1]),
+                               ("+ star_pressure = gizmo", STAR))):
+    """Acceleration rows on GIZMO's equal-step pairs (``pairs``: (label, eta, previous,
+    current) of files written just after consecutive force evaluations, so that every
+    particle is evaluated with GIZMO's VelPred exactly)."""
+    out = ["**GIZMO's later states, equal steps 10/1024** (exact evaluation velocity for every "
+           "particle)", "",
+           "| state | configuration | median | 99th pct | max | projection | note |",
+           "|---|---|---|---|---|---|---|"]
+    for label, eta, prev, cur in pairs:
+        st = G.gizmo_state(cur, prev)
+        dt = float(np.max(st["dt"]))
+        for name, over in configs:
+            o = G.sphles_fields(G.make_sim(st, over + [f"fluid.eta={eta}"]), dt,
+                                unlimited=False)
+            s = G.stats(o["acc"], st["file"]["Acceleration"])
+            n = int(np.sum(G._relative(o["acc"], st["file"]["Acceleration"]) > 1e-3))
+            out.append(f"| {label} (t_e = {st['t_e']:.6g}) | {name} | {s['median']:.2e} | "
+                       f"{s['p99']:.2e} | {s['max']:.2e} | {s['projection']:.6f} | "
+                       f"{n} particles > 1e-3 |")
+    return out
+
+
 def _row(name, s, extra=""):
     return (f"| {name} | {s['median']:.2e} | {s['p99']:.2e} | {s['max']:.2e} | "
             f"{s.get('projection', float('nan')):.6f} | {extra} |")
@@ -211,16 +238,18 @@ def energy_file_correction(t, e_v, dt=10.0 / 512.0):
     return e_v - np.gradient(e_v, t) * (0.5 * dt)
 
 
-def ev_table(label, gizmo_names, run_dirs, times=(1, 2, 4, 6, 8, 10)):
+def ev_table(label, gizmo_names, run_dirs, times=(1, 2, 4, 6, 8, 10), gizmo_dt=10.0 / 512.0):
     """Rows sphles/GIZMO - 1 of the ensemble mean of ``run_dirs`` (sphles series.csv, or
     two-column text files) against the mean of the GIZMO runs ``gizmo_names``
-    (sphles.reference), as filed and with :func:`energy_file_correction`."""
+    (sphles.reference), as filed and with :func:`energy_file_correction` at GIZMO's step
+    ``gizmo_dt``."""
     import csv
     from sphles.reference import ensemble_mean, gizmo_series
     t = np.asarray(times, dtype=float)
     g = [gizmo_series(n) for n in gizmo_names]
     gm = ensemble_mean(g, t)
-    gc = ensemble_mean([{"t": s["t"], "e_v": energy_file_correction(s["t"], s["e_v"])}
+    gc = ensemble_mean([{"t": s["t"], "e_v": energy_file_correction(s["t"], s["e_v"],
+                                                                    gizmo_dt)}
                         for s in g], t)
     runs = []
     for d in run_dirs:
@@ -244,18 +273,32 @@ def main():
     p.add_argument("--out", default=None, help="also write the tables to this file")
     p.add_argument("--ev", nargs=3, action="append", default=[],
                    metavar=("KIND", "LABEL", "RUNS"),
-                   help="only an e_v table: KIND viscous (GIZMO jitter 1-3) or inviscid "
-                        "(viscoff jitter 1-2), RUNS comma-separated sphles run directories "
-                        "or two-column files; repeatable")
+                   help="only an e_v table: KIND viscous (GIZMO jitter 1-3), inviscid "
+                        "(viscoff jitter 1-2), viscous_dt1024 or inviscid_dt1024 (GIZMO's "
+                        "equal steps all at 10/1024, seeds 1-2: compare sphles at "
+                        "run.dt_fixed = 0.009765625), RUNS comma-separated sphles run "
+                        "directories or two-column files; repeatable")
+    p.add_argument("--pair", nargs=4, action="append", default=[],
+                   metavar=("LABEL", "ETA", "PREVIOUS", "CURRENT"),
+                   help="only the acceleration table on GIZMO equal-step files written "
+                        "after two consecutive force evaluations; repeatable")
     a = p.parse_args()
     d = a.snapshots
+    if a.pair:
+        sys.stdout.write("\n".join(case_pairs(a.pair)) + "\n")
+        return
     if a.ev:
         names = {"viscous": [f"gizmo_re100_n24_p25_jitter_{k}" for k in (1, 2, 3)],
-                 "inviscid": [f"gizmo_re100_n24_p25_viscoff_jitter_{k}" for k in (1, 2)]}
+                 "inviscid": [f"gizmo_re100_n24_p25_viscoff_jitter_{k}" for k in (1, 2)],
+                 "viscous_dt1024": [f"gizmo_re100_n24_p25_dt1024_jitter_{k}" for k in (1, 2)],
+                 "inviscid_dt1024": [f"gizmo_re100_n24_p25_viscoff_dt1024_jitter_{k}"
+                                     for k in (1, 2)]}
+        steps = {"viscous_dt1024": 10.0 / 1024.0, "inviscid_dt1024": 10.0 / 1024.0}
         lines = ["| runs (sphles/GIZMO - 1) | t = 1 | 2 | 4 | 6 | 8 | 10 |",
                  "|---|---|---|---|---|---|---|"]
         for kind, label, runs in a.ev:
-            lines += ev_table(label, names[kind], runs.split(","))
+            lines += ev_table(label, names[kind], runs.split(","),
+                              gizmo_dt=steps.get(kind, 10.0 / 512.0))
         sys.stdout.write("\n".join(lines) + "\n")
         return
     lines = (case_first_step(d) + [""] + case_t0(d) + [""] + energy_file_bias(d) + [""]

@@ -116,9 +116,10 @@ from sphles.schemes.wcmfm.riemann import (bounded_star_pressure,  # noqa: E402
                                           exact_barotropic_pressure, interface_pressure_gizmo,
                                           linearised_pressure, roe_hllc_pressure)
 
-#: GIZMO's faces of particle 27 at its force evaluation at t = 1.005859375 (Re = 100 jittered
-#: start, viscosity off, equal steps 10/1024; a debug print of a scratch build, outside the
-#: repository, docs/gizmo_parity.md): face states in sphles' orientation (L = particle 27),
+#: GIZMO's faces of its particle 27 (ParticleIDs; sphles id 26) at its force evaluation at
+#: t = 1.005859375 (Re = 100 jittered start, viscosity off, equal steps 10/1024; a debug
+#: print of a scratch build, outside the repository, docs/gizmo_parity.md): face states in
+#: sphles' orientation (L = particle 27),
 #: GIZMO's bound p_max, the stage GIZMO's solver ended at (10 Roe-bounded HLLC,
 #: 11 linearised, 111 exact) and its star pressure P_M.
 GIZMO_FACES = [

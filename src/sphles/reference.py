@@ -27,7 +27,14 @@ GIZMO_RUNS = ("gizmo_re100_n24_p25", "gizmo_re100_n24_gamma4", "gizmo_re1e4_n24_
               "gizmo_re100_n24_p25_baseline", "gizmo_re100_n24_p25_viscoff",
               "gizmo_re100_n24_p25_tightngb", "gizmo_re100_n24_p25_jitter_1",
               "gizmo_re100_n24_p25_jitter_2", "gizmo_re100_n24_p25_jitter_3",
-              "gizmo_re100_n24_p25_viscoff_jitter_1", "gizmo_re100_n24_p25_viscoff_jitter_2")
+              "gizmo_re100_n24_p25_viscoff_jitter_1", "gizmo_re100_n24_p25_viscoff_jitter_2",
+              # 2026-12-24: one step for all particles (FORCE_EQUAL_TIMESTEPS), at GIZMO's
+              # own step choice and all at 10/1024
+              "gizmo_re100_n24_p25_equaldt_jitter_1", "gizmo_re100_n24_p25_equaldt_jitter_2",
+              "gizmo_re100_n24_p25_viscoff_equaldt_jitter_1",
+              "gizmo_re100_n24_p25_dt1024_jitter_1", "gizmo_re100_n24_p25_dt1024_jitter_2",
+              "gizmo_re100_n24_p25_viscoff_dt1024_jitter_1",
+              "gizmo_re100_n24_p25_viscoff_dt1024_jitter_2")
 
 
 def gizmo_series(name):

@@ -84,7 +84,11 @@ def test_every_pass_matches_cpu_at_the_first_evaluation():
     assert cpu.backend.candidate_pairs() >= pairs
 
 
-@pytest.mark.parametrize("variant", [(), ("fluid.gamma=4",)])    # the linear EOS; Tait
+@pytest.mark.parametrize("variant", [(), ("fluid.gamma=4",),    # the linear EOS; Tait
+                                     # GIZMO's star pressure with its chain exercised: at
+                                     # p_ref = 0.5 it moves every particle's force (2.4 %
+                                     # median, 31 % at most, against the default)
+                                     ('scheme.star_pressure="gizmo"', "fluid.p_ref=0.5")])
 def test_three_steps_match_cpu_and_conserve_mass_and_momentum(variant):
     cpu, gpu = _pair(*variant)
     m0 = gpu.state.m[np.argsort(gpu.state.ids)].copy()

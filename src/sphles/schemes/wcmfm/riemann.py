@@ -116,6 +116,19 @@ def pressure_cap(rho_a, p_a, rho_b, p_b, dvx, dvy, dvz, ex, ey, ez, nx, ny, nz, 
     return factor * P_CAP * max(p_a + rho_a * w2, p_b + rho_b * w2)
 
 
+@physics(inline="always")
+def velocity_free_pressure(rho_i, p_i, rho_j, p_j):
+    """The HLLC p* of the particle states with the velocity jump ignored,
+    (p_i rho_j + p_j rho_i)/(rho_i + rho_j), clipped at zero: the last resort of both star
+    pressures (GIZMO's too)."""
+    s = rho_i + rho_j
+    if s > 0.0:
+        p = (p_i * rho_j + p_j * rho_i) / s
+        if math.isfinite(p):
+            return max(p, 0.0)
+    return 0.0
+
+
 @physics
 def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j, vj_n, p_j, c,
                        p_max):
@@ -131,12 +144,7 @@ def interface_pressure(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i, rho_j
     p = hllc_pressure(rho_i, vi_n, p_i, rho_j, vj_n, p_j, c)
     if p >= 0.0 and math.isfinite(p):
         return p
-    s = rho_i + rho_j
-    if s > 0.0:
-        p = (p_i * rho_j + p_j * rho_i) / s
-        if math.isfinite(p):
-            return max(p, 0.0)
-    return 0.0
+    return velocity_free_pressure(rho_i, p_i, rho_j, p_j)
 
 
 @physics
@@ -336,9 +344,4 @@ def interface_pressure_gizmo(rho_L, v_L, p_L, rho_R, v_R, p_R, rho_i, vi_n, p_i,
                               rho_ref, p_ref, c_s, gamma)
     if p >= 0.0 and math.isfinite(p):
         return p
-    s = rho_i + rho_j
-    if s > 0.0:
-        p = (p_i * rho_j + p_j * rho_i) / s
-        if math.isfinite(p):
-            return max(p, 0.0)
-    return 0.0
+    return velocity_free_pressure(rho_i, p_i, rho_j, p_j)

@@ -252,6 +252,14 @@ def _velocity_change(p, rho_K, p_K, c_K, rho_ref, p_ref, c_s, gamma):
     return 2.0 * (sound_speed(rho, rho_ref, c_s, gamma) - c_K) / (gamma - 1.0)
 
 
+@physics(inline="always")
+def _star_residual(p, rho_L, p_L, c_L, rho_R, p_R, c_R, dv, rho_ref, p_ref, c_s, gamma):
+    """f_L(p) + f_R(p) + v_R - v_L (dv = v_R - v_L): zero at the exact star pressure,
+    increasing in p."""
+    return (_velocity_change(p, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
+            + _velocity_change(p, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+
+
 @physics
 def exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_ref, p_ref,
                               c_s, gamma):
@@ -263,15 +271,15 @@ def exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_re
     p > 0, as GIZMO's: 0 where the star pressure would be negative or a vacuum."""
     dv = v_R - v_L
     lo = 1e-12 * (p_L + p_R)
-    f_lo = (_velocity_change(lo, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
-            + _velocity_change(lo, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+    f_lo = _star_residual(lo, rho_L, p_L, c_L, rho_R, p_R, c_R, dv, rho_ref, p_ref, c_s,
+                          gamma)
     if f_lo >= 0.0:
         return 0.0
     hi = max(p_L, p_R, linearised_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R))
     f_hi = -1.0
     for _ in range(200):
-        f_hi = (_velocity_change(hi, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
-                + _velocity_change(hi, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+        f_hi = _star_residual(hi, rho_L, p_L, c_L, rho_R, p_R, c_R, dv, rho_ref, p_ref, c_s,
+                              gamma)
         if f_hi > 0.0:
             break
         lo, f_lo = hi, f_hi
@@ -282,8 +290,8 @@ def exact_barotropic_pressure(rho_L, v_L, p_L, c_L, rho_R, v_R, p_R, c_R, rho_re
     p = hi
     for _ in range(EXACT_ITERATIONS):
         p = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        f = (_velocity_change(p, rho_L, p_L, c_L, rho_ref, p_ref, c_s, gamma)
-             + _velocity_change(p, rho_R, p_R, c_R, rho_ref, p_ref, c_s, gamma) + dv)
+        f = _star_residual(p, rho_L, p_L, c_L, rho_R, p_R, c_R, dv, rho_ref, p_ref, c_s,
+                           gamma)
         if f > 0.0:
             hi, f_hi = p, f
             if side == 1:
